@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tilt_model</name>
+  <version>0.1.0</version>
+  <description>XV-15 tiltrotor flight dynamics model and benchmark plants (vectorized numpy), with a ROS 2 model node.</description>
+  <maintainer email="tiltrotor-surrogate@users.noreply.github.com">tiltrotor surrogate developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>tilt_interfaces</exec_depend>
+  <exec_depend>tilt_msgs_py</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,383 @@
+"""The plant interface: "a vectorized field to approximate".
+
+Every field the suite approximates -- the paper's test function (eq. 22), the Van der
+Pol oscillator (eq. 23), the XV-15 flight dynamics model (eq. 14) and a user's own
+function -- is a :class:`Plant`: named inputs with units and bounds, named outputs with
+units, and ``evaluate(inputs[N, d]) -> outputs[N, k]`` computed as array operations over
+the N points (no Python loop over points).
+
+The same interface is what the optimizer calls a "model client": an in-process plant
+and a ROS service proxy both answer ``evaluate``; the optimizer never knows which.
+"""
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+__all__ = [
+    "Variable",
+    "Plant",
+    "PlantError",
+    "PlantEvaluationError",
+    "BatchResult",
+    "FunctionPlant",
+    "SlicedPlant",
+    "load_plant_spec",
+]
+
+
+class PlantError(ValueError):
+    """Bad input to a plant: wrong shape, NaN, out of bounds, unknown name."""
+
+
+class PlantEvaluationError(RuntimeError):
+    """The plant could not produce a finite answer for some points."""
+
+    def __init__(self, message: str, failed_indices: np.ndarray):
+        super().__init__(message)
+        self.failed_indices = failed_indices
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One named, dimensioned input or output of a plant.
+
+    ``lower``/``upper`` are the range over which the plant is valid (inputs) or
+    ``-inf``/``inf`` when unbounded (outputs).
+    """
+
+    name: str
+    unit: str = "-"
+    lower: float = -math.inf
+    upper: float = math.inf
+    description: str = ""
+
+    def __post_init__(self):
+        if not self.name or not isinstance(self.name, str):
+            raise PlantError("a variable needs a non-empty string name")
+        lo, hi = float(self.lower), float(self.upper)
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi:
+            raise PlantError(
+                f"variable {self.name!r}: bounds must satisfy lower < upper, got [{lo}, {hi}]"
+            )
+
+    @property
+    def bounded(self) -> bool:
+        return math.isfinite(self.lower) and math.isfinite(self.upper)
+
+
+@dataclass
+class BatchResult:
+    """Outputs with a per-point status, as a model service answers a batch.
+
+    ``ok[i]`` is False where the plant could not converge or produced a non-finite value;
+    ``outputs[i]`` is then NaN, and ``messages[i]`` says why.
+    """
+
+    outputs: np.ndarray
+    ok: np.ndarray
+    messages: list[str]
+
+    @property
+    def all_ok(self) -> bool:
+        return bool(np.all(self.ok))
+
+
+class Plant:
+    """Base class for a vectorized field ``y = F(x)``.
+
+    Subclasses set ``name``, ``inputs`` and ``outputs`` (tuples of :class:`Variable`)
+    and implement :meth:`_evaluate`, which receives a validated float array ``(N, d)``
+    and returns ``(outputs (N, k), ok (N,) bool)`` or just ``outputs``.
+    """
+
+    name: str = "plant"
+    description: str = ""
+    inputs: tuple[Variable, ...] = ()
+    outputs: tuple[Variable, ...] = ()
+    #: the largest batch one call accepts (a guard against runaway requests)
+    max_batch: int = 10_000_000
+
+    # -- metadata ---------------------------------------------------------------------
+    @property
+    def input_names(self) -> list[str]:
+        return [v.name for v in self.inputs]
+
+    @property
+    def output_names(self) -> list[str]:
+        return [v.name for v in self.outputs]
+
+    @property
+    def input_dim(self) -> int:
+        return len(self.inputs)
+
+    @property
+    def output_dim(self) -> int:
+        return len(self.outputs)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """``(d, 2)`` array of [lower, upper] per input."""
+        return np.array([[v.lower, v.upper] for v in self.inputs], dtype=float)
+
+    def output_index(self, names: Sequence[str] | None) -> np.ndarray:
+        """Column indices of the named outputs (all outputs when ``names`` is None)."""
+        if names is None or len(names) == 0:
+            return np.arange(self.output_dim)
+        known = self.output_names
+        idx = []
+        for n in names:
+            if n not in known:
+                raise PlantError(f"plant {self.name!r} has no output {n!r}; outputs are {known}")
+            idx.append(known.index(n))
+        return np.asarray(idx, dtype=int)
+
+    def describe(self) -> dict:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "inputs": [v.__dict__.copy() for v in self.inputs],
+            "outputs": [v.__dict__.copy() for v in self.outputs],
+        }
+
+    # -- evaluation -------------------------------------------------------------------
+    def validate_inputs(self, inputs, *, check_bounds: bool = True) -> np.ndarray:
+        """Return ``inputs`` as a float ``(N, d)`` array or raise :class:`PlantError`."""
+        x = np.asarray(inputs, dtype=float)
+        if x.ndim == 1 and self.input_dim == 1:
+            x = x[:, None]
+        if x.ndim != 2 or x.shape[1] != self.input_dim:
+            raise PlantError(
+                f"plant {self.name!r} takes inputs of shape (N, {self.input_dim}) "
+                f"({', '.join(self.input_names)}), got shape {np.shape(inputs)}"
+            )
+        if x.shape[0] > self.max_batch:
+            raise PlantError(
+                f"plant {self.name!r}: batch of {x.shape[0]} points exceeds the limit of {self.max_batch}"
+            )
+        bad = ~np.isfinite(x)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            raise PlantError(
+                f"plant {self.name!r}: input {self.input_names[j]!r} of point {i} is {x[i, j]} "
+                f"({int(bad.any(axis=1).sum())} point(s) with NaN or infinite inputs)"
+            )
+        if check_bounds:
+            b = self.bounds
+            tol = 1e-9 * np.maximum(1.0, np.abs(b))
+            low = x < (b[:, 0] - tol[:, 0])
+            high = x > (b[:, 1] + tol[:, 1])
+            out = low | high
+            if out.any():
+                i, j = np.argwhere(out)[0]
+                v = self.inputs[j]
+                raise PlantError(
+                    f"plant {self.name!r}: input {v.name!r} of point {i} is {x[i, j]} {v.unit}, "
+                    f"outside its range [{v.lower}, {v.upper}] "
+                    f"({int(out.any(axis=1).sum())} point(s) out of range)"
+                )
+        return x
+
+    def _evaluate(self, x: np.ndarray):  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def evaluate_batch(self, inputs, *, check_bounds: bool = True) -> BatchResult:
+        """Evaluate with a per-point status; never raises for a point that fails."""
+        x = self.validate_inputs(inputs, check_bounds=check_bounds)
+        res = self._evaluate(x)
+        if isinstance(res, tuple):
+            y, ok = res
+            ok = np.asarray(ok, dtype=bool).copy()
+        else:
+            y, ok = res, np.ones(x.shape[0], dtype=bool)
+        y = np.array(y, dtype=float, copy=True)
+        if y.ndim == 1 and self.output_dim == 1:
+            y = y[:, None]
+        if y.shape != (x.shape[0], self.output_dim):
+            raise PlantError(
+                f"plant {self.name!r} returned shape {y.shape}, expected {(x.shape[0], self.output_dim)}"
+            )
+        finite = np.all(np.isfinite(y), axis=1)
+        messages = [""] * x.shape[0]
+        for i in np.flatnonzero(~ok):
+            messages[i] = "did not converge"
+        for i in np.flatnonzero(ok & ~finite):
+            messages[i] = "non-finite output"
+        ok &= finite
+        y[~ok] = np.nan
+        return BatchResult(y, ok, messages)
+
+    def evaluate(self, inputs, *, check_bounds: bool = True) -> np.ndarray:
+        """``outputs[N, k]`` for ``inputs[N, d]``; raises if any point fails."""
+        res = self.evaluate_batch(inputs, check_bounds=check_bounds)
+        if not res.all_ok:
+            bad = np.flatnonzero(~res.ok)
+            raise PlantEvaluationError(
+                f"plant {self.name!r}: {bad.size} of {res.ok.size} point(s) gave no finite "
+                f"answer (first: point {bad[0]}, {res.messages[bad[0]]})",
+                bad,
+            )
+        return res.outputs
+
+    __call__ = evaluate
+
+
+def _as_variables(spec, kind: str, bounded: bool) -> tuple[Variable, ...]:
+    out = []
+    for item in spec:
+        if isinstance(item, Variable):
+            out.append(item)
+        elif isinstance(item, Mapping):
+            out.append(Variable(**item))
+        elif isinstance(item, str):
+            out.append(Variable(item))
+        else:
+            raise PlantError(f"cannot read {kind} variable from {item!r}")
+    if bounded:
+        for v in out:
+            if not v.bounded:
+                raise PlantError(f"{kind} {v.name!r} needs finite bounds")
+    return tuple(out)
+
+
+class FunctionPlant(Plant):
+    """A plant around any vectorized callable ``f(X[N, d]) -> Y[N, k]`` (or ``Y[N]``).
+
+    >>> import numpy as np
+    >>> p = FunctionPlant(lambda X: X[:, 0] * X[:, 1], bounds=[(0, 1), (0, 2)])
+    >>> p.evaluate(np.array([[0.5, 2.0]]))
+    array([[1.]])
+    """
+
+    def __init__(
+        self,
+        function: Callable[[np.ndarray], np.ndarray],
+        bounds: Sequence[Sequence[float]] | None = None,
+        *,
+        inputs: Sequence | None = None,
+        outputs: Sequence | None = None,
+        name: str | None = None,
+        description: str = "",
+    ):
+        if not callable(function):
+            raise PlantError(f"{function!r} is not callable")
+        self.function = function
+        self.name = name or getattr(function, "__name__", "function")
+        self.description = description or (function.__doc__ or "").strip().split("\n")[0]
+        if inputs is None:
+            if bounds is None:
+                raise PlantError("FunctionPlant needs bounds or inputs with bounds")
+            bounds = np.asarray(bounds, dtype=float)
+            if bounds.ndim != 2 or bounds.shape[1] != 2:
+                raise PlantError(f"bounds must be a sequence of (lower, upper) pairs, got shape {bounds.shape}")
+            inputs = [Variable(f"x{i + 1}", "-", lo, hi) for i, (lo, hi) in enumerate(bounds)]
+        elif bounds is not None:
+            bounds = np.asarray(bounds, dtype=float)
+            inputs = [
+                Variable(v if isinstance(v, str) else v["name"], "-", lo, hi)
+                if not isinstance(v, Variable)
+                else Variable(v.name, v.unit, lo, hi, v.description)
+                for v, (lo, hi) in zip(inputs, bounds)
+            ]
+        self.inputs = _as_variables(inputs, "input", bounded=True)
+        if outputs is None:
+            outputs = ["y"]
+        self.outputs = _as_variables(outputs, "output", bounded=False)
+
+    def _evaluate(self, x):
+        y = np.asarray(self.function(x), dtype=float)
+        if y.ndim == 1:
+            y = y[:, None]
+        return y
+
+
+class SlicedPlant(Plant):
+    """A plant seen through a slice: some inputs swept, the rest held fixed.
+
+    ``free`` names the inputs that stay inputs (optionally with narrower ``bounds``);
+    ``fixed`` gives the value of every other input; ``outputs`` selects output columns.
+    This is how a case says "q-dot over airspeed and delta_lon, everything else at trim".
+    """
+
+    def __init__(
+        self,
+        base: Plant,
+        free: Sequence[str],
+        fixed: Mapping[str, float] | None = None,
+        *,
+        bounds: Mapping[str, Sequence[float]] | None = None,
+        outputs: Sequence[str] | None = None,
+        name: str | None = None,
+    ):
+        self.base = base
+        fixed = dict(fixed or {})
+        names = base.input_names
+        for n in list(free) + list(fixed):
+            if n not in names:
+                raise PlantError(f"plant {base.name!r} has no input {n!r}; inputs are {names}")
+        missing = [n for n in names if n not in free and n not in fixed]
+        if missing:
+            raise PlantError(f"slice of {base.name!r} leaves inputs {missing} neither free nor fixed")
+        self._free_idx = np.array([names.index(n) for n in free], dtype=int)
+        self._template = np.array([fixed.get(n, np.nan) for n in names], dtype=float)
+        bounds = dict(bounds or {})
+        ins = []
+        for n in free:
+            v = base.inputs[names.index(n)]
+            lo, hi = bounds.get(n, (v.lower, v.upper))
+            ins.append(Variable(v.name, v.unit, float(lo), float(hi), v.description))
+        self.inputs = tuple(ins)
+        self._out_idx = base.output_index(outputs)
+        self.outputs = tuple(base.outputs[i] for i in self._out_idx)
+        self.name = name or f"{base.name}[{','.join(free)}]"
+        self.description = base.description
+        self.fixed = fixed
+
+    def full_inputs(self, x: np.ndarray) -> np.ndarray:
+        full = np.broadcast_to(self._template, (x.shape[0], self._template.size)).copy()
+        full[:, self._free_idx] = x
+        return full
+
+    def _evaluate(self, x):
+        res = self.base.evaluate_batch(self.full_inputs(x))
+        return res.outputs[:, self._out_idx], res.ok
+
+
+def load_plant_spec(spec: str, bounds: Sequence[Sequence[float]] | None = None) -> Plant:
+    """Load a user's plant from ``"module:attribute"``.
+
+    The attribute may be a :class:`Plant` instance, a zero-argument factory returning
+    one, or a vectorized callable (then ``bounds`` is required).
+    """
+    if ":" not in spec:
+        raise PlantError(f"plant spec {spec!r} must look like 'module:function'")
+    mod_name, attr = spec.split(":", 1)
+    try:
+        module = importlib.import_module(mod_name)
+    except ImportError as exc:
+        raise PlantError(f"cannot import module {mod_name!r} for plant {spec!r}: {exc}") from exc
+    obj = module
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise PlantError(f"module {mod_name!r} has no attribute {attr!r}")
+        obj = getattr(obj, part)
+    if isinstance(obj, Plant):
+        return obj
+    if isinstance(obj, type) and issubclass(obj, Plant):
+        return obj()
+    if callable(obj):
+        if bounds is None:
+            # A factory that takes no arguments and returns a Plant?
+            try:
+                made = obj()
+            except TypeError:
+                made = None
+            if isinstance(made, Plant):
+                return made
+            raise PlantError(f"plant {spec!r} is a plain function: give its bounds (--bounds)")
+        return FunctionPlant(obj, bounds, name=attr)
+    raise PlantError(f"{spec!r} is neither a Plant nor a callable")

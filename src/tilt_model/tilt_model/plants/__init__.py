@@ -1,0 +1,37 @@
+"""Plant registry: the named fields the suite knows (``get_plant("peaks")``)."""
+from __future__ import annotations
+
+from typing import Callable
+
+from ..plant import Plant, PlantError
+from .benchmarks import PeaksPlant, VanDerPolPlant
+
+_REGISTRY: dict[str, Callable[[], Plant]] = {
+    "peaks": PeaksPlant,
+    "vanderpol": VanDerPolPlant,
+}
+
+
+def register_plant(name: str, factory: Callable[[], Plant]) -> None:
+    """Make ``factory`` available as ``get_plant(name)`` (and to the model node)."""
+    _REGISTRY[name] = factory
+
+
+def _load_optional():
+    # The XV-15 model registers itself when its package is importable.
+    try:
+        from ..xv15 import register as _register_xv15  # noqa: F401
+    except ImportError:
+        pass
+
+
+def plant_names() -> list[str]:
+    _load_optional()
+    return sorted(_REGISTRY)
+
+
+def get_plant(name: str) -> Plant:
+    _load_optional()
+    if name not in _REGISTRY:
+        raise PlantError(f"unknown plant {name!r}; known plants are {sorted(_REGISTRY)}")
+    return _REGISTRY[name]()

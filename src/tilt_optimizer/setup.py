@@ -1,0 +1,23 @@
+from setuptools import find_packages, setup
+
+package_name = "tilt_optimizer"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["numpy", "scipy", "matplotlib", "tilt_model", "tilt_surrogate", "tilt_msgs_py"],
+    zip_safe=True,
+    maintainer="tiltrotor surrogate developers",
+    maintainer_email="tiltrotor-surrogate@users.noreply.github.com",
+    description="DPSORK sample-pattern optimizer, cases, baselines, the tiltrotor command line and launcher, with a ROS 2 optimizer node.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={
+        "console_scripts": ["optimizer_node = tilt_optimizer.optimizer_node:main", "tiltrotor = tilt_optimizer.cli:main"],
+    },
+)

@@ -1,0 +1,133 @@
+"""Cases: a field, its domain, N, the validation grid and the paper's optimizer settings.
+
+A case is the complete definition of one sample-pattern study; every method compared on
+it (DPSORK, PSO, random, LHS, Sobol) sees exactly the same plant, domain, grid and network
+setting. Where the paper leaves something open the choice is written here and in
+docs/method.md.
+
+Benchmark cases (paper section 3.2):
+
+``peaks20``
+    eq. (22) on x in [-2, 2], y in [18, 22] (ASSUMED: the paper gives no domain),
+    N = 40 (Table 1), validation grid 41 x 41 (step 0.1; ASSUMED).
+``vanderpol``
+    eq. (23) as printed on x1, x2 in [-3, 3] (ASSUMED), N = 10 (section 3.2.3), grid
+    31 x 31 (step 0.2; ASSUMED). MSE summed over both outputs. Time response: fixed-step
+    RK4 at 0.01 s for 30 s from x0 = (2.1, 0) (ASSUMED: just outside the unstable limit
+    cycle of amplitude 2 that the printed sign creates, so the motion slowly grows).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Callable
+
+from tilt_model.plant import Plant, PlantError
+from tilt_model.plants import get_plant
+
+__all__ = ["Case", "get_case", "case_names", "register_case", "custom_case"]
+
+
+@dataclass(frozen=True)
+class Case:
+    name: str
+    description: str
+    make_plant: Callable[[], Plant]
+    n_samples: int
+    grid_shape: tuple[int, ...]
+    n_particles: int = 20
+    generations: int = 200
+    spread: float | None = None  # None: the documented rule (tilt_surrogate.rbf.default_spread)
+    max_neurons: int | None = None  # None: the documented rule (N - 1)
+    assumptions: tuple[str, ...] = ()
+    paper: dict = field(default_factory=dict)  # the paper's figures for this case, where given
+    simulation: dict | None = None  # time-response settings, where the case has one
+
+    def plant(self) -> Plant:
+        return self.make_plant()
+
+    def describe(self) -> dict:
+        return {
+            "name": self.name,
+            "description": self.description,
+            "n_samples": self.n_samples,
+            "grid_shape": list(self.grid_shape),
+            "n_particles": self.n_particles,
+            "generations": self.generations,
+            "spread": self.spread,
+            "max_neurons": self.max_neurons,
+            "assumptions": list(self.assumptions),
+            "paper": dict(self.paper),
+            "simulation": self.simulation,
+        }
+
+
+_CASES: dict[str, Case] = {}
+
+
+def register_case(case: Case) -> Case:
+    _CASES[case.name] = case
+    return case
+
+
+register_case(Case(
+    name="peaks20",
+    description="paper eq. (22), z = x exp(-x^2 - (y-20)^2), N = 40 (section 3.2.1, Table 1)",
+    make_plant=lambda: get_plant("peaks"),
+    n_samples=40,
+    grid_shape=(41, 41),
+    assumptions=(
+        "domain x in [-2, 2], y in [18, 22] (the paper gives none)",
+        "validation grid 41 x 41, step 0.1 in x and y",
+    ),
+    paper={"random_mse": 2e-3, "optimized_mse": 3e-5, "ratio": 65},
+))
+
+register_case(Case(
+    name="vanderpol",
+    description="paper eq. (23), the Van der Pol field as printed, N = 10 (section 3.2.3)",
+    make_plant=lambda: get_plant("vanderpol"),
+    n_samples=10,
+    grid_shape=(31, 31),
+    assumptions=(
+        "domain x1, x2 in [-3, 3] (the paper gives none)",
+        "validation grid 31 x 31, step 0.2",
+        "MSE is the sum of the MSE of x1_dot and x2_dot (as the paper)",
+        "time response: RK4 at 0.01 s for 30 s from x0 = (2.1, 0)",
+    ),
+    simulation={"x0": [2.1, 0.0], "dt_s": 0.01, "t_end_s": 30.0},
+))
+
+
+def _load_optional():
+    try:  # the XV-15 cases register themselves once the model exists
+        from . import xv15_cases  # noqa: F401
+    except ImportError:
+        pass
+
+
+def case_names() -> list[str]:
+    _load_optional()
+    return sorted(_CASES)
+
+
+def get_case(name: str) -> Case:
+    _load_optional()
+    if name not in _CASES:
+        raise PlantError(f"unknown case {name!r}; known cases are {sorted(_CASES)} "
+                         f"(or give a plant as module:function with --bounds)")
+    return _CASES[name]
+
+
+def custom_case(plant: Plant, n_samples: int | None = None, grid_points: int | None = None) -> Case:
+    """A case around a user's plant: N defaults to 10 per input, the grid to 31 per input."""
+    d = plant.input_dim
+    n = int(n_samples) if n_samples else 10 * d
+    g = int(grid_points) if grid_points else (31 if d <= 2 else 11)
+    return Case(
+        name=plant.name,
+        description=f"user plant {plant.name}: {plant.description}",
+        make_plant=lambda: plant,
+        n_samples=n,
+        grid_shape=(g,) * d,
+        assumptions=(f"validation grid {g} points per input", "N defaults to 10 per input"),
+    )

@@ -1,0 +1,176 @@
+"""PNG figures of a run (matplotlib, Agg): what a person would rather look at than read.
+
+* ``field.png``      -- true field beside the optimized and the random network's (per output);
+* ``error_map.png``  -- squared-error maps of the optimized and the random network;
+* ``convergence.png``-- elite MSE per generation (DPSORK, PSO) against the fixed designs;
+* ``pattern.png``    -- the optimized (and a random) sample pattern over the true field;
+* ``time_response.png``, ``phase_portrait.png`` -- where the case has a time response.
+
+With more than two inputs the maps show the plane of the first two inputs with the others
+at the middle of their grid.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_run_figures"]
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _plane(problem, values: np.ndarray) -> np.ndarray:
+    """(G, k) grid values -> (n0, n1, k) on the plane of the first two inputs."""
+    shape = problem.grid_shape
+    arr = values.reshape(*shape, values.shape[-1])
+    while arr.ndim > 3:
+        arr = arr.take(arr.shape[2] // 2, axis=2)
+    return arr
+
+
+def _label(v) -> str:
+    return f"{v.name} [{v.unit}]" if v.unit not in ("", "-") else v.name
+
+
+def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: dict | None) -> list[str]:
+    plt = _plt()
+    run_dir = Path(run_dir)
+    plant = problem.plant
+    written = []
+    if problem.d < 2:
+        return written
+    ax0, ax1 = problem.grid_axes[0], problem.grid_axes[1]
+    X0, X1 = np.meshgrid(ax0, ax1, indexing="ij")
+    truth = _plane(problem, problem.grid_truth)
+    nets = [("optimized", "optimized pattern")] + ([("random", "random pattern (median draw)")]
+                                                   if "random" in scores else [])
+    xlab, ylab = _label(plant.inputs[0]), _label(plant.inputs[1])
+
+    # field.png
+    k = problem.k
+    fig, axes = plt.subplots(k, 1 + len(nets), figsize=(4.6 * (1 + len(nets)), 3.9 * k), squeeze=False)
+    for o in range(k):
+        lo, hi = float(truth[..., o].min()), float(truth[..., o].max())
+        levels = np.linspace(lo, hi, 21) if hi > lo else 21
+        panels = [("true field", truth[..., o], None)] + [
+            (title, _plane(problem, scores[key].grid_prediction)[..., o], scores[key]) for key, title in nets]
+        for c, (title, val, sc) in enumerate(panels):
+            ax = axes[o, c]
+            cs = ax.contourf(X0, X1, np.clip(val, lo, hi), levels=levels, cmap="viridis", extend="both")
+            if sc is not None:
+                ax.plot(sc.pattern[:, 0], sc.pattern[:, 1], "o", mfc="white", mec="k", ms=5)
+                title = f"{title}\nMSE {sc.mse:.2e}"
+            ax.set_title(f"{plant.outputs[o].name}: {title}", fontsize=9)
+            ax.set_xlabel(xlab)
+            ax.set_ylabel(ylab)
+            fig.colorbar(cs, ax=ax)
+    fig.suptitle(f"{case.name}: true field and network predictions (N = {problem.n_samples})")
+    fig.tight_layout()
+    fig.savefig(run_dir / "field.png", dpi=90)
+    plt.close(fig)
+    written.append("field.png")
+
+    # error_map.png
+    ses = [(title, np.sum((_plane(problem, scores[key].grid_prediction) - truth) ** 2, axis=-1), scores[key])
+           for key, title in nets]
+    vmax = max(float(se.max()) for _, se, _ in ses)
+    vmin = max(vmax * 1e-8, min(float(se[se > 0].min()) if (se > 0).any() else vmax for _, se, _ in ses))
+    from matplotlib.colors import LogNorm
+
+    fig, axes = plt.subplots(1, len(ses), figsize=(5 * len(ses), 4.2), squeeze=False)
+    for c, (title, se, sc) in enumerate(ses):
+        ax = axes[0, c]
+        im = ax.pcolormesh(X0, X1, np.maximum(se, vmin), norm=LogNorm(vmin=vmin, vmax=vmax), cmap="magma",
+                           shading="auto")
+        ax.plot(sc.pattern[:, 0], sc.pattern[:, 1], "o", mfc="none", mec="c", ms=5)
+        ax.set_title(f"squared error, {title}\nMSE {sc.mse:.2e}", fontsize=9)
+        ax.set_xlabel(xlab)
+        ax.set_ylabel(ylab)
+        fig.colorbar(im, ax=ax)
+    fig.tight_layout()
+    fig.savefig(run_dir / "error_map.png", dpi=90)
+    plt.close(fig)
+    written.append("error_map.png")
+
+    # convergence.png
+    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    gens = np.arange(1, len(report["optimized"]["elite_mse"]) + 1)
+    ax.semilogy(gens, report["optimized"]["elite_mse"], lw=2, label="DPSORK elite")
+    b = report.get("baselines", {})
+    if "pso" in b:
+        ax.semilogy(np.arange(1, len(b["pso"]["elite_mse"]) + 1), b["pso"]["elite_mse"], lw=1.5,
+                    label="PSO (eq. 18) elite")
+    styles = {"random mean": ("random", "mse_mean", "--"), "random median": ("random", "mse_median", ":"),
+              "Latin hypercube": ("lhs", "mse", "-."), "Sobol": ("sobol", "mse", (0, (5, 1)))}
+    for name, (key, field, ls) in styles.items():
+        if key in b:
+            ax.axhline(b[key][field], ls=ls, color="gray", lw=1)
+            ax.text(gens[-1], b[key][field], f" {name}", va="center", fontsize=8, color="gray")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("grid MSE (sum over outputs)")
+    ax.set_title(f"{case.name}: elite convergence")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(run_dir / "convergence.png", dpi=90)
+    plt.close(fig)
+    written.append("convergence.png")
+
+    # pattern.png
+    fig, ax = plt.subplots(figsize=(6, 4.8))
+    cs = ax.contourf(X0, X1, truth[..., 0], levels=21, cmap="Greys", alpha=0.8)
+    fig.colorbar(cs, ax=ax, label=_label(plant.outputs[0]))
+    ax.plot(*scores["optimized"].pattern[:, :2].T, "o", color="tab:green", mec="k", label="optimized")
+    if "random" in scores:
+        ax.plot(*scores["random"].pattern[:, :2].T, "x", color="tab:red", label="random (median draw)")
+    ax.set_xlabel(xlab)
+    ax.set_ylabel(ylab)
+    ax.set_title(f"{case.name}: sample patterns over the true field")
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    fig.savefig(run_dir / "pattern.png", dpi=90)
+    plt.close(fig)
+    written.append("pattern.png")
+
+    if sim is not None:
+        labels = [k for k in sim if k not in ("t_s", "rms_error")]
+        styles = {"true": ("k", "-"), "optimized": ("tab:green", "--"), "random": ("tab:red", ":")}
+        n = plant.input_dim
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.6 * n), sharex=True, squeeze=False)
+        for j in range(n):
+            for lab in labels:
+                col, ls = styles.get(lab, (None, "-"))
+                axes[j, 0].plot(sim["t_s"], sim[lab][:, j], color=col, ls=ls, label=lab)
+            axes[j, 0].set_ylabel(_label(plant.inputs[j]))
+            ref = sim["true"][:, j]
+            pad = 0.5 * (np.nanmax(ref) - np.nanmin(ref)) + 1e-9
+            axes[j, 0].set_ylim(np.nanmin(ref) - pad, np.nanmax(ref) + pad)  # a diverging net leaves the frame
+        axes[0, 0].legend(fontsize=8)
+        axes[-1, 0].set_xlabel("t [s]")
+        fig.suptitle(f"{case.name}: time response (RK4, {case.simulation['dt_s']} s)")
+        fig.tight_layout()
+        fig.savefig(run_dir / "time_response.png", dpi=90)
+        plt.close(fig)
+        written.append("time_response.png")
+        if n == 2:
+            fig, ax = plt.subplots(figsize=(5.2, 5))
+            for lab in labels:
+                col, ls = styles.get(lab, (None, "-"))
+                ax.plot(sim[lab][:, 0], sim[lab][:, 1], color=col, ls=ls, label=lab)
+            ax.set_xlabel(_label(plant.inputs[0]))
+            ax.set_ylabel(_label(plant.inputs[1]))
+            ax.set_title(f"{case.name}: phase portrait")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.legend(fontsize=8)
+            fig.tight_layout()
+            fig.savefig(run_dir / "phase_portrait.png", dpi=90)
+            plt.close(fig)
+            written.append("phase_portrait.png")
+    return written

@@ -1,0 +1,258 @@
+"""One optimization run of a case, end to end: the embedded (ROS-free) path.
+
+``run_case`` is what ``tiltrotor optimize`` and the optimizer node both call; the ROS path
+only swaps the in-process plant for a model-service client (``model=``), so both give the
+same numbers for the same seed.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from tilt_model.plant import Plant, PlantError
+
+from . import __version__
+from .baselines import pso_baseline, qmc_baseline, random_baseline
+from .cases import Case, get_case
+from .dpsork import dpsork
+from .pattern import NetworkSettings, PatternProblem
+from .simulate import rk4, rms_error
+
+__all__ = ["run_case", "RunFolderError", "prepare_run_dir", "DEFAULT_STEP"]
+
+#: RK4 step h of eq. (20) used unless a run asks for another (study: docs/method.md)
+DEFAULT_STEP = 2.0
+
+
+class RunFolderError(RuntimeError):
+    """The run folder exists and holds files, and ``force`` was not given."""
+
+
+def prepare_run_dir(out_dir, *, force: bool = False) -> Path:
+    path = Path(out_dir)
+    if path.exists():
+        if not path.is_dir():
+            raise RunFolderError(f"{path} exists and is not a folder")
+        if any(path.iterdir()) and not force:
+            raise RunFolderError(f"run folder {path} already holds files; use --force to overwrite them")
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def _default_run_dir(case_name: str, seed) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{case_name}_seed{seed}_{stamp}"
+
+
+def _write_pattern_csv(path: Path, plant: Plant, pattern: np.ndarray, targets: np.ndarray) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow([f"{v.name} [{v.unit}]" for v in plant.inputs] + [f"{v.name} [{v.unit}]" for v in plant.outputs])
+        for x, y in zip(pattern, targets):
+            w.writerow([repr(float(a)) for a in x] + [repr(float(b)) for b in y])
+
+
+def _time_response(case: Case, plant: Plant, networks: dict) -> dict:
+    sim = case.simulation
+    true_f = lambda x, t: plant.evaluate(x, check_bounds=False)  # noqa: E731
+    t, x_true = rk4(true_f, sim["x0"], sim["dt_s"], sim["t_end_s"])
+    out = {"t_s": t, "true": x_true}
+    rms = {}
+    for label, net in networks.items():
+        _, x_net = rk4(lambda x, tt, n=net: n.predict(x), sim["x0"], sim["dt_s"], sim["t_end_s"])
+        out[label] = x_net
+        rms[label] = {name: float(v) for name, v in zip(plant.input_names, rms_error(x_true, x_net))}
+    out["rms_error"] = rms
+    return out
+
+
+def run_case(
+    case: str | Case,
+    *,
+    seed: int = 0,
+    model: Plant | None = None,
+    out_dir=None,
+    force: bool = False,
+    samples: int | None = None,
+    particles: int | None = None,
+    generations: int | None = None,
+    step: float | None = None,
+    random_draws: int = 30,
+    baselines: bool = True,
+    figures: bool = True,
+    write: bool = True,
+    progress: Callable[[int, dict], None] | None = None,
+    recorder=None,
+) -> dict:
+    """Optimize the sample pattern of ``case`` with DPSORK and compare with the baselines.
+
+    Parameters
+    ----------
+    case : name or Case
+    seed : int
+        Master seed; the optimizer, random draws, LHS, Sobol and PSO get independent
+        streams spawned from it, so the same seed gives the same numbers.
+    model : Plant, optional
+        Where true values come from (default: the case's in-process plant). A ROS model
+        client goes here; it must have the case plant's inputs and outputs.
+    out_dir : path, optional
+        Run folder (default ``runs/<case>_seed<seed>_<time>``); refused if it holds files
+        unless ``force``.
+    samples, particles, generations, step : optional overrides of the case / Table 1.
+    progress : callable, optional
+        ``progress(generation, info)`` after every generation.
+    recorder : optional
+        An object with ``config(dict)``, ``generation(gen, info)``, ``result(dict)``
+        methods (the MCAP run recorder); called as the run goes.
+    """
+    if isinstance(case, str):
+        case = get_case(case)
+    plant = model if model is not None else case.plant()
+    n_samples = int(samples or case.n_samples)
+    n_particles = int(particles or case.n_particles)
+    n_generations = int(generations or case.generations)
+    h = float(step if step is not None else DEFAULT_STEP)
+    if n_particles < 1 or n_generations < 1:
+        raise ValueError("--particles and --generations must be at least 1")
+    if not h > 0:
+        raise ValueError("the RK4 step must be positive")
+    if random_draws < 1:
+        raise ValueError("random_draws must be at least 1")
+    run_dir = None
+    if write:
+        run_dir = prepare_run_dir(out_dir or _default_run_dir(case.name, seed), force=force)
+
+    network = NetworkSettings.rule(n_samples, plant.input_dim, spread=case.spread, max_neurons=case.max_neurons)
+    problem = PatternProblem(plant, n_samples, case.grid_shape, network=network)
+    streams = np.random.SeedSequence(seed).spawn(5)
+    config = {
+        "case": case.describe(),
+        "seed": seed,
+        "samples": n_samples,
+        "particles": n_particles,
+        "generations": n_generations,
+        "rk4_step": h,
+        "network": network.as_dict(),
+        "plant": plant.describe(),
+        "validation_grid_points": int(problem.grid.shape[0]),
+        "test_points": int(problem.test_points.shape[0]),
+        "random_draws": random_draws,
+        "software": {"tilt_optimizer": __version__, "python": platform.python_version(),
+                     "numpy": np.__version__},
+    }
+    if recorder is not None:
+        recorder.config(config)
+
+    t0 = time.perf_counter()
+
+    low, span = np.tile(problem.lower, n_samples), np.tile(problem.span, n_samples)
+
+    def callback(state):
+        finite = state.fitness[np.isfinite(state.fitness)]
+        info = {
+            "elite_mse": state.gbest_f,
+            "mean_mse": float(finite.mean()) if finite.size else float("inf"),
+            "evaluations": state.generation * n_particles,
+            "wall_s": time.perf_counter() - t0,
+            "elite_pattern": (low + state.gbest_x * span).reshape(n_samples, plant.input_dim),
+            "state": state,
+        }
+        if recorder is not None:
+            recorder.generation(state.generation, info)
+        if progress is not None:
+            progress(state.generation, info)
+        return False
+
+    result = dpsork(problem, problem.particle_bounds, n_particles=n_particles, max_generations=n_generations,
+                    step=h, seed=streams[0], callback=callback)
+    wall_s = time.perf_counter() - t0
+    best = problem.score(result.x)
+
+    report = {
+        "case": case.name,
+        "samples": n_samples,
+        "seed": seed,
+        "particles": n_particles,
+        "generations": n_generations,
+        "rk4_step": h,
+        "network": dict(network.as_dict(), n_neurons=best.network.n_neurons),
+        "optimized": {
+            "mse": best.mse,
+            "test_mse": best.test_mse,
+            "elite_mse": [float(v) for v in result.elite_fun],
+            "mean_mse": [float(v) for v in result.mean_fun],
+            "pattern": best.pattern.tolist(),
+        },
+        "evaluations": int(result.nfev),
+        "plant_calls": int(problem.n_plant_calls),
+        "plant_points": int(problem.n_plant_points),
+        "failed_samples": int(problem.n_failed_samples),
+        "wall_s": wall_s,
+        "paper": dict(case.paper),
+        "assumptions": list(case.assumptions),
+        "run_dir": str(run_dir) if run_dir else None,
+    }
+    scores = {"optimized": best}
+    if baselines:
+        rand, rand_rep = random_baseline(problem, random_draws, np.random.default_rng(streams[1]))
+        lhs, lhs_sc = qmc_baseline(problem, "lhs", np.random.default_rng(streams[2]))
+        sob, sob_sc = qmc_baseline(problem, "sobol", np.random.default_rng(streams[3]))
+        ps, ps_sc = pso_baseline(problem, n_particles=n_particles, generations=n_generations,
+                                 seed=np.random.default_rng(streams[4]))
+        report["baselines"] = {"random": rand, "lhs": lhs, "sobol": sob, "pso": ps}
+        report["ratio_random_mean_to_optimized"] = rand["mse_mean"] / best.mse if best.mse > 0 else float("inf")
+        scores.update(random=rand_rep, lhs=lhs_sc, sobol=sob_sc, pso=ps_sc)
+    sim = None
+    if case.simulation is not None and model is None:
+        nets = {"optimized": best.network}
+        if "random" in scores:
+            nets["random"] = scores["random"].network
+        sim = _time_response(case, plant, nets)
+        report["time_response"] = {"x0": case.simulation["x0"], "dt_s": case.simulation["dt_s"],
+                                   "t_end_s": case.simulation["t_end_s"], "rms_error": sim["rms_error"]}
+    if recorder is not None:
+        recorder.result(report, scores=scores, problem=problem)
+    if write:
+        best.network.save(run_dir / "network.json")
+        if "random" in scores:
+            scores["random"].network.save(run_dir / "network_random.json")
+        _write_pattern_csv(run_dir / "pattern.csv", plant, best.pattern, best.targets)
+        if sim is not None:
+            _write_time_response(run_dir / "time_response.csv", plant, sim)
+        if figures:
+            from . import figures as figs
+
+            report["figures"] = figs.write_run_figures(run_dir, case, problem, scores, report, sim)
+        with open(run_dir / "report.json", "w") as fh:
+            json.dump(report, fh, indent=1)
+            fh.write("\n")
+    return report
+
+
+def _write_time_response(path: Path, plant: Plant, sim: dict) -> None:
+    labels = [k for k in sim if k not in ("t_s", "rms_error")]
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s"] + [f"{lab}.{n}" for lab in labels for n in plant.input_names])
+        for i, t in enumerate(sim["t_s"]):
+            w.writerow([f"{t:.4f}"] + [repr(float(sim[lab][i, j])) for lab in labels for j in range(plant.input_dim)])
+
+
+def progress_printer(total: int, stream=sys.stderr, every: int | None = None) -> Callable[[int, dict], None]:
+    """A progress callback that prints a line every ~5 % of the run (to stderr)."""
+    every = every or max(1, total // 20)
+
+    def show(gen: int, info: dict) -> None:
+        if gen == 1 or gen % every == 0 or gen == total:
+            stream.write(f"  generation {gen:4d}/{total}  elite MSE {info['elite_mse']:.4e}  "
+                         f"mean {info['mean_mse']:.3e}  {info['wall_s']:6.2f} s\n")
+            stream.flush()
+
+    return show

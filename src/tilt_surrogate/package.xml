@@ -1,0 +1,21 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tilt_surrogate</name>
+  <version>0.1.0</version>
+  <description>Radial basis function network surrogate (fit, predict, Jacobian, inverse model) with a ROS 2 surrogate node.</description>
+  <maintainer email="tiltrotor-surrogate@users.noreply.github.com">tiltrotor surrogate developers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>tilt_interfaces</exec_depend>
+  <exec_depend>tilt_msgs_py</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

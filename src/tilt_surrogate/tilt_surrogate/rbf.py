@@ -1,0 +1,529 @@
+"""Radial basis function network, paper section 2.2, eqs. (15)-(16).
+
+    y = W^T h(z) + b                                   (15)
+    h_j(z) = exp(-||z - c_j||^2 / (2 s_j^2))           (16, as intended)
+
+The paper's eq. (16) prints ``exp(-(||x, u|| - c_j) / (2 b_j))``, which is not a radial
+function; we use the standard squared-distance Gaussian it evidently means.
+
+Conventions (written down because the paper leaves them open):
+
+* Inputs ``z`` are normalized to the unit hypercube of the training domain
+  (``(x - lower) / (upper - lower)``) at one place, here; callers pass physical units.
+* ``spread`` follows MATLAB ``newrb``: the distance (in normalized units) at which a basis
+  function falls to 0.5, so ``s = spread / sqrt(2 ln 2)`` in eq. (16); every neuron has the
+  same width.
+* The output layer is linear with a bias per output, as newrb's ``purelin`` layer.
+* Training algorithm ``A_sNN`` (eq. 17): ``method="ols"`` is newrb's strategy -- neurons
+  are added one at a time, each centred on the training sample whose basis function,
+  orthogonalized against the neurons already chosen, removes the most squared error
+  (orthogonal least squares, Chen, Cowan & Grant 1991) -- until ``max_neurons`` or the MSE
+  goal is reached; then the output weights are the least-squares solution.
+  ``method="exact"`` is newrbe: one neuron on every sample, interpolating.
+
+The batch functions :func:`fit_batch` and :func:`predict_batch` train and evaluate many
+networks at once (one per particle of the optimizer) as stacked array operations.
+
+Files: :meth:`RBFNetwork.save` writes versioned JSON (no pickle), carrying the names,
+units, normalization and training settings; :meth:`RBFNetwork.load` refuses a file it does
+not understand with :class:`NetworkFileError`.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+__all__ = [
+    "RBFNetwork",
+    "NetworkFileError",
+    "NotFittedError",
+    "BatchFit",
+    "fit_batch",
+    "predict_batch",
+    "predict_grid_batch",
+    "spread_to_width",
+    "default_spread",
+    "default_max_neurons",
+    "FILE_FORMAT",
+    "FILE_VERSION",
+]
+
+FILE_FORMAT = "tilt-rbf-network"
+FILE_VERSION = 1
+_LN2x2_SQRT = math.sqrt(2.0 * math.log(2.0))  # 1.1774: h = 0.5 at ||z - c|| = spread
+
+
+class NetworkFileError(ValueError):
+    """A network file that is missing, truncated, foreign or of a newer version."""
+
+
+class NotFittedError(RuntimeError):
+    """The network was used before ``fit`` (or ``load``)."""
+
+
+def spread_to_width(spread: float) -> float:
+    """Gaussian width s of eq. (16) for a newrb-style spread (h = 0.5 at ``spread``)."""
+    return float(spread) / _LN2x2_SQRT
+
+
+def default_spread(n_samples: int, n_inputs: int) -> float:
+    """The suite's rule for the spread, fixed before any result is seen.
+
+    ``spread = n_samples ** (-1 / n_inputs)``: the side of the hypercube cell that each of
+    N evenly spread samples owns in the normalized domain, so neighbouring basis functions
+    overlap at about half height. Every method compared at one N uses this same value.
+    """
+    if n_samples < 1 or n_inputs < 1:
+        raise ValueError("n_samples and n_inputs must be positive")
+    return float(n_samples) ** (-1.0 / n_inputs)
+
+
+def default_max_neurons(n_samples: int) -> int:
+    """The suite's rule for the neuron limit: ``N - 1`` (the paper's 16 neurons for 17
+    samples, section 4.3), at least 1."""
+    return max(1, int(n_samples) - 1)
+
+
+@dataclass
+class BatchFit:
+    """Many trained networks, stacked along the first axis (P networks, M neuron slots).
+
+    ``centers[p, m]`` are normalized centres, ``active[p, m]`` marks slots in use,
+    ``weights[p, m]`` the output weights (zero for inactive slots), ``bias[p]``.
+    """
+
+    centers: np.ndarray  # (P, M, d)
+    active: np.ndarray  # (P, M) bool
+    weights: np.ndarray  # (P, M, k)
+    bias: np.ndarray  # (P, k)
+    train_mse: np.ndarray  # (P,)
+    width: float
+
+    @property
+    def n_neurons(self) -> np.ndarray:
+        return self.active.sum(axis=1)
+
+
+def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances between the rows of a (..., n, d) and b (..., m, d) -> (..., n, m)."""
+    d2 = (
+        np.sum(a * a, axis=-1)[..., :, None]
+        + np.sum(b * b, axis=-1)[..., None, :]
+        - 2.0 * (a @ np.swapaxes(b, -1, -2))
+    )
+    return np.maximum(d2, 0.0, out=d2)
+
+
+def _design(a: np.ndarray, centers: np.ndarray, width: float) -> np.ndarray:
+    """Basis outputs h_j(a_i), eq. (16): (..., n, m)."""
+    d2 = _sqdist(a, centers)
+    d2 *= -0.5 / (width * width)
+    return np.exp(d2, out=d2)
+
+
+def fit_batch(
+    Z: np.ndarray,
+    Y: np.ndarray,
+    *,
+    spread: float,
+    max_neurons: int | None = None,
+    mse_goal: float = 0.0,
+    method: str = "ols",
+    rel_tol: float = 1e-9,
+) -> BatchFit:
+    """Train P networks at once on normalized inputs ``Z[P, N, d]``, targets ``Y[P, N, k]``.
+
+    ``method="ols"``: forward selection by orthogonal least squares (newrb's strategy),
+    vectorized over the P networks; a candidate whose orthogonalized basis column keeps
+    less than ``rel_tol`` of its norm (a sample on top of a chosen one) is never chosen.
+    ``method="exact"``: one neuron per sample (newrbe), solved by least squares.
+    """
+    Z = np.asarray(Z, dtype=float)
+    Y = np.asarray(Y, dtype=float)
+    if Z.ndim != 3 or Y.ndim != 3 or Z.shape[:2] != Y.shape[:2]:
+        raise ValueError(f"fit_batch wants Z[P, N, d] and Y[P, N, k], got {Z.shape} and {Y.shape}")
+    P, N, _ = Z.shape
+    k = Y.shape[2]
+    width = spread_to_width(spread)
+    K = _design(Z, Z, width)  # (P, N, N): column j = neuron centred on sample j
+    ones = np.ones((P, N, 1))
+
+    if method == "exact":
+        A = np.concatenate([ones, K], axis=2)
+        coef = np.linalg.pinv(A, rcond=1e-12) @ Y  # (P, N+1, k)
+        resid = Y - A @ coef
+        return BatchFit(
+            centers=Z.copy(),
+            active=np.ones((P, N), dtype=bool),
+            weights=coef[:, 1:, :],
+            bias=coef[:, 0, :],
+            train_mse=np.mean(np.sum(resid**2, axis=2), axis=1),
+            width=width,
+        )
+    if method != "ols":
+        raise ValueError(f"unknown training method {method!r}; use 'ols' or 'exact'")
+
+    M = N if max_neurons is None else int(max_neurons)
+    if not 1 <= M <= N:
+        raise ValueError(f"max_neurons must be between 1 and the number of samples {N}, got {M}")
+    pidx = np.arange(P)
+
+    # Bias first: it is always in the model (newrb's output bias).
+    q0 = ones[:, :, 0] / math.sqrt(N)  # (P, N)
+    R = Y - q0[:, :, None] * np.einsum("pn,pnk->pk", q0, Y)[:, None, :]
+    C = K - q0[:, :, None] * np.einsum("pn,pnj->pj", q0, K)[:, None, :]
+    norm0 = np.einsum("pnj,pnj->pj", K, K)
+    Q = np.zeros((P, N, M + 1))
+    Q[:, :, 0] = q0
+    chosen = np.zeros((P, N), dtype=bool)
+    sel = np.zeros((P, M), dtype=int)
+    active = np.zeros((P, M), dtype=bool)
+    mse = np.mean(np.sum(R**2, axis=2), axis=1)
+    Ct = np.ascontiguousarray(np.swapaxes(C, 1, 2))  # (P, N candidates, N samples)
+    for t in range(M):
+        norms = np.einsum("pjn,pjn->pj", Ct, Ct)  # (P, N)
+        proj = Ct @ R  # (P, N, k)
+        usable = (~chosen) & (norms > rel_tol * norm0)
+        gain = np.where(usable, np.sum(proj * proj, axis=2) / np.where(usable, norms, 1.0), -np.inf)
+        j = np.argmax(gain, axis=1)
+        go = np.isfinite(gain[pidx, j]) & (mse > mse_goal)
+        if not go.any():
+            break
+        q = Ct[pidx, j, :] / np.sqrt(np.where(go, norms[pidx, j], 1.0))[:, None]
+        q[~go] = 0.0
+        Q[:, :, t + 1] = q
+        qc = q[:, None, :]  # (P, 1, N)
+        R -= np.swapaxes(qc, 1, 2) @ (qc @ R)
+        Ct -= (Ct @ np.swapaxes(qc, 1, 2)) @ qc
+        chosen[pidx[go], j[go]] = True
+        sel[:, t] = j
+        active[:, t] = go
+        mse = np.mean(np.sum(R * R, axis=2), axis=1)
+
+    # Output weights in the original basis: A = Q Rt with Rt upper triangular; solve
+    # Rt w = Q^T Y (inactive slots get an identity row and zero right-hand side).
+    A = np.concatenate([ones, np.take_along_axis(K, sel[:, None, :], axis=2)], axis=2)
+    act1 = np.concatenate([np.ones((P, 1), dtype=bool), active], axis=1)
+    A *= act1[:, None, :]
+    Rt = np.swapaxes(Q, 1, 2) @ A  # (P, M+1, M+1)
+    Rt = np.triu(Rt)
+    mask2 = act1[:, :, None] & act1[:, None, :]
+    Rt = np.where(mask2, Rt, 0.0)
+    diag = np.arange(M + 1)
+    Rt[:, diag, diag] = np.where(act1, Rt[:, diag, diag], 1.0)
+    g = np.swapaxes(Q, 1, 2) @ Y  # (P, M+1, k)
+    g *= act1[:, :, None]
+    coef = np.linalg.solve(Rt, g)
+    centers = np.take_along_axis(Z, sel[:, :, None], axis=1)
+    resid = Y - A @ coef
+    return BatchFit(
+        centers=centers,
+        active=active,
+        weights=coef[:, 1:, :] * active[:, :, None],
+        bias=coef[:, 0, :],
+        train_mse=np.mean(np.sum(resid**2, axis=2), axis=1),
+        width=width,
+    )
+
+
+def predict_batch(fit: BatchFit, Z: np.ndarray) -> np.ndarray:
+    """Outputs of the P networks of ``fit`` at normalized points.
+
+    ``Z`` is ``(G, d)`` (the same points for every network, e.g. a validation grid) or
+    ``(P, G, d)``; returns ``(P, G, k)``.
+    """
+    Z = np.asarray(Z, dtype=float)
+    H = _design(Z, fit.centers, fit.width)  # (P, G, M)
+    return H @ fit.weights + fit.bias[:, None, :]
+
+
+def predict_grid_batch(fit: BatchFit, axes: Sequence[np.ndarray]) -> np.ndarray:
+    """Outputs of the P networks on a tensor grid, using the Gaussian's separability.
+
+    ``axes[i]`` are the normalized coordinates along input i; the grid is their
+    ``meshgrid(..., indexing="ij")`` flattened in C order, so the result ``(P, G, k)``
+    equals ``predict_batch(fit, grid_points)`` to rounding, at a fraction of the cost:
+    exp(-|z - c|^2 / 2s^2) = prod_i exp(-(z_i - c_i)^2 / 2s^2).
+    """
+    if len(axes) != fit.centers.shape[2]:
+        raise ValueError(f"grid has {len(axes)} axes, networks have {fit.centers.shape[2]} inputs")
+    scale = -0.5 / (fit.width * fit.width)
+    factors = []
+    for i, ax in enumerate(axes):
+        diff = np.asarray(ax, dtype=float)[None, :, None] - fit.centers[:, None, :, i]  # (P, Gi, M)
+        factors.append(np.exp(scale * diff * diff))
+    P, M, k = fit.weights.shape
+    # B[p, m, (g_1, ..., g_{d-1}, k)] = prod_{i>0} f_i[p, g_i, m] * W[p, m, k], then one
+    # batched matrix product with the first axis' factor sums over the neurons m.
+    acc = fit.weights
+    for f in reversed(factors[1:]):
+        acc = (np.swapaxes(f, 1, 2)[:, :, :, None] * acc[:, :, None, :]).reshape(P, M, -1)
+    out = factors[0] @ acc  # (P, G_0, G_1 * ... * k)
+    return out.reshape(P, -1, k) + fit.bias[:, None, :]
+
+
+class RBFNetwork:
+    """A Gaussian RBF network in the style of a scikit-learn estimator.
+
+    Settings go in the constructor; nothing is learned before :meth:`fit`. Learned
+    attributes end in ``_``.
+
+    Parameters
+    ----------
+    spread : float or None
+        Distance in normalized input units at which a basis function falls to 0.5
+        (newrb's SPREAD). None: :func:`default_spread` of the training set size.
+    max_neurons : int or None
+        Neuron limit for ``method="ols"``. None: :func:`default_max_neurons`.
+    mse_goal : float
+        Stop adding neurons once the training MSE (summed over outputs) reaches this.
+    method : {"ols", "exact"}
+        newrb-like forward selection, or one neuron per sample.
+    """
+
+    def __init__(self, spread: float | None = None, max_neurons: int | None = None,
+                 mse_goal: float = 0.0, method: str = "ols"):
+        self.spread = spread
+        self.max_neurons = max_neurons
+        self.mse_goal = mse_goal
+        self.method = method
+
+    # -- training ---------------------------------------------------------------------
+    def get_params(self) -> dict:
+        return {"spread": self.spread, "max_neurons": self.max_neurons,
+                "mse_goal": self.mse_goal, "method": self.method}
+
+    def fit(self, X, Y, *, bounds=None, input_names: Sequence[str] | None = None,
+            output_names: Sequence[str] | None = None, input_units: Sequence[str] | None = None,
+            output_units: Sequence[str] | None = None) -> "RBFNetwork":
+        """Train on ``X[N, d]`` (physical units) and ``Y[N, k]`` (or ``Y[N]``).
+
+        ``bounds[d, 2]`` is the domain used for normalization (default: the data's range).
+        """
+        X = np.asarray(X, dtype=float)
+        Y = np.asarray(Y, dtype=float)
+        if Y.ndim == 1:
+            Y = Y[:, None]
+        if X.ndim != 2 or Y.ndim != 2 or X.shape[0] != Y.shape[0]:
+            raise ValueError(f"fit wants X[N, d] and Y[N, k] with the same N, got {X.shape} and {Y.shape}")
+        if X.shape[0] < 2:
+            raise ValueError("fit needs at least two samples")
+        if not (np.all(np.isfinite(X)) and np.all(np.isfinite(Y))):
+            raise ValueError("fit got NaN or infinite training data")
+        n, d = X.shape
+        k = Y.shape[1]
+        if bounds is None:
+            lo, hi = X.min(axis=0), X.max(axis=0)
+        else:
+            b = np.asarray(bounds, dtype=float)
+            if b.shape != (d, 2):
+                raise ValueError(f"bounds must have shape ({d}, 2), got {b.shape}")
+            lo, hi = b[:, 0], b[:, 1]
+        if np.any(~(hi > lo)):
+            raise ValueError("every input needs upper > lower for normalization")
+        self.lower_, self.upper_ = lo.copy(), hi.copy()
+        self.input_names_ = list(input_names) if input_names else [f"x{i + 1}" for i in range(d)]
+        self.output_names_ = list(output_names) if output_names else [f"y{i + 1}" for i in range(k)]
+        self.input_units_ = list(input_units) if input_units else ["-"] * d
+        self.output_units_ = list(output_units) if output_units else ["-"] * k
+        for names, size, what in ((self.input_names_, d, "input_names"), (self.output_names_, k, "output_names"),
+                                  (self.input_units_, d, "input_units"), (self.output_units_, k, "output_units")):
+            if len(names) != size:
+                raise ValueError(f"{what} has {len(names)} entries, the data has {size}")
+        self.spread_ = float(self.spread if self.spread is not None else default_spread(n, d))
+        self.max_neurons_ = int(self.max_neurons if self.max_neurons is not None else default_max_neurons(n))
+        Z = self._normalize(X)
+        fit = fit_batch(Z[None], Y[None], spread=self.spread_, max_neurons=min(self.max_neurons_, n),
+                        mse_goal=self.mse_goal, method=self.method)
+        self._set_from_batch(fit, 0)
+        return self
+
+    def _set_from_batch(self, fit: BatchFit, p: int) -> None:
+        act = fit.active[p]
+        self.centers_ = fit.centers[p][act].copy()  # normalized
+        self.weights_ = fit.weights[p][act].copy()
+        self.bias_ = fit.bias[p].copy()
+        self.width_ = fit.width
+        self.train_mse_ = float(fit.train_mse[p])
+
+    @classmethod
+    def from_batch(cls, fit: BatchFit, p: int, *, settings: dict, lower, upper,
+                   input_names, output_names, input_units=None, output_units=None) -> "RBFNetwork":
+        """The p-th network of a :class:`BatchFit` as an :class:`RBFNetwork`."""
+        net = cls(**{k: settings.get(k) for k in ("spread", "max_neurons")},
+                  mse_goal=settings.get("mse_goal", 0.0), method=settings.get("method", "ols"))
+        net.lower_ = np.asarray(lower, dtype=float).copy()
+        net.upper_ = np.asarray(upper, dtype=float).copy()
+        net.input_names_ = list(input_names)
+        net.output_names_ = list(output_names)
+        net.input_units_ = list(input_units or ["-"] * len(input_names))
+        net.output_units_ = list(output_units or ["-"] * len(output_names))
+        net.spread_ = float(settings["spread"])
+        net.max_neurons_ = int(settings.get("max_neurons") or fit.centers.shape[1])
+        net._set_from_batch(fit, p)
+        return net
+
+    # -- prediction -------------------------------------------------------------------
+    def _check_fitted(self):
+        if not hasattr(self, "centers_"):
+            raise NotFittedError("this RBFNetwork is not fitted yet: call fit() or RBFNetwork.load()")
+
+    @property
+    def n_inputs(self) -> int:
+        self._check_fitted()
+        return self.lower_.size
+
+    @property
+    def n_outputs(self) -> int:
+        self._check_fitted()
+        return self.bias_.size
+
+    @property
+    def n_neurons(self) -> int:
+        self._check_fitted()
+        return self.centers_.shape[0]
+
+    @property
+    def input_names(self) -> list[str]:
+        self._check_fitted()
+        return list(self.input_names_)
+
+    @property
+    def output_names(self) -> list[str]:
+        self._check_fitted()
+        return list(self.output_names_)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        self._check_fitted()
+        return np.stack([self.lower_, self.upper_], axis=1)
+
+    def _normalize(self, X: np.ndarray) -> np.ndarray:
+        return (X - self.lower_) / (self.upper_ - self.lower_)
+
+    def _check_inputs(self, X) -> np.ndarray:
+        self._check_fitted()
+        X = np.asarray(X, dtype=float)
+        if X.ndim == 1:
+            X = X[None, :]
+        if X.ndim != 2 or X.shape[1] != self.n_inputs:
+            raise ValueError(
+                f"network takes inputs of shape (N, {self.n_inputs}) ({', '.join(self.input_names_)}), "
+                f"got {np.shape(X)}"
+            )
+        if not np.all(np.isfinite(X)):
+            raise ValueError("network inputs contain NaN or infinite values")
+        return X
+
+    def predict(self, X) -> np.ndarray:
+        """``Y[N, k]`` at ``X[N, d]`` (physical units), eq. (15)."""
+        X = self._check_inputs(X)
+        H = _design(self._normalize(X), self.centers_, self.width_)
+        return H @ self.weights_ + self.bias_
+
+    def jacobian(self, X) -> np.ndarray:
+        """``J[N, k, d] = dY_k / dX_d`` at ``X[N, d]`` in physical units (analytic).
+
+        dh_j/dz = -h_j (z - c_j) / s^2, and dz/dx = 1 / (upper - lower).
+        """
+        X = self._check_inputs(X)
+        Z = self._normalize(X)
+        diff = Z[:, None, :] - self.centers_[None, :, :]  # (N, M, d)
+        H = np.exp(-0.5 * np.sum(diff**2, axis=2) / self.width_**2)  # (N, M)
+        dH = -(H[:, :, None] * diff) / self.width_**2  # (N, M, d)
+        J = np.einsum("mk,nmd->nkd", self.weights_, dH)
+        return J / (self.upper_ - self.lower_)
+
+    # -- files ------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        self._check_fitted()
+        return {
+            "format": FILE_FORMAT,
+            "version": FILE_VERSION,
+            "basis": "gaussian exp(-||z-c||^2/(2 s^2)), z = (x - lower)/(upper - lower)",
+            "inputs": [{"name": n, "unit": u, "lower": float(lo), "upper": float(hi)}
+                       for n, u, lo, hi in zip(self.input_names_, self.input_units_, self.lower_, self.upper_)],
+            "outputs": [{"name": n, "unit": u} for n, u in zip(self.output_names_, self.output_units_)],
+            "training": {"method": self.method, "spread": self.spread_, "max_neurons": self.max_neurons_,
+                         "mse_goal": self.mse_goal, "train_mse": self.train_mse_},
+            "width": self.width_,
+            "centers": self.centers_.tolist(),
+            "weights": self.weights_.tolist(),
+            "bias": self.bias_.tolist(),
+        }
+
+    @classmethod
+    def from_dict(cls, data: dict, *, source: str = "network data") -> "RBFNetwork":
+        if not isinstance(data, dict) or data.get("format") != FILE_FORMAT:
+            raise NetworkFileError(f"{source} is not a {FILE_FORMAT} file (format field is "
+                                   f"{data.get('format') if isinstance(data, dict) else type(data).__name__!r})")
+        version = data.get("version")
+        if not isinstance(version, int):
+            raise NetworkFileError(f"{source}: version field missing or not an integer")
+        if version > FILE_VERSION:
+            raise NetworkFileError(f"{source} is version {version}, newer than this suite reads "
+                                   f"(up to {FILE_VERSION}); upgrade tilt_surrogate")
+        try:
+            tr = data["training"]
+            net = cls(spread=tr["spread"], max_neurons=tr["max_neurons"], mse_goal=tr.get("mse_goal", 0.0),
+                      method=tr.get("method", "ols"))
+            ins, outs = data["inputs"], data["outputs"]
+            net.input_names_ = [str(v["name"]) for v in ins]
+            net.input_units_ = [str(v.get("unit", "-")) for v in ins]
+            net.lower_ = np.array([float(v["lower"]) for v in ins])
+            net.upper_ = np.array([float(v["upper"]) for v in ins])
+            net.output_names_ = [str(v["name"]) for v in outs]
+            net.output_units_ = [str(v.get("unit", "-")) for v in outs]
+            net.spread_ = float(tr["spread"])
+            net.max_neurons_ = int(tr["max_neurons"])
+            net.train_mse_ = float(tr.get("train_mse", float("nan")))
+            net.width_ = float(data["width"])
+            d, k = len(ins), len(outs)
+            net.centers_ = np.array(data["centers"], dtype=float).reshape(-1, d)
+            m = net.centers_.shape[0]
+            net.weights_ = np.array(data["weights"], dtype=float).reshape(m, k)
+            net.bias_ = np.array(data["bias"], dtype=float).reshape(k)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise NetworkFileError(f"{source} is damaged or incomplete: {exc!r}") from exc
+        if not (np.all(net.upper_ > net.lower_) and net.width_ > 0):
+            raise NetworkFileError(f"{source} has invalid bounds or width")
+        for arr in (net.centers_, net.weights_, net.bias_):
+            if not np.all(np.isfinite(arr)):
+                raise NetworkFileError(f"{source} holds NaN or infinite parameters")
+        return net
+
+    def save(self, path) -> None:
+        """Write the network as versioned JSON (atomically: a temporary file, then rename)."""
+        text = json.dumps(self.to_dict(), indent=1)
+        tmp = f"{path}.tmp{os.getpid()}"
+        with open(tmp, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.write("\n")
+        os.replace(tmp, path)
+
+    @classmethod
+    def load(cls, path) -> "RBFNetwork":
+        """Read a file written by :meth:`save`; :class:`NetworkFileError` when it is not one."""
+        try:
+            with open(path, "rb") as fh:
+                raw = fh.read()
+        except OSError as exc:
+            raise NetworkFileError(f"cannot read network file {path}: {exc.strerror or exc}") from exc
+        if not raw.strip():
+            raise NetworkFileError(f"network file {path} is empty")
+        try:
+            data = json.loads(raw.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise NetworkFileError(f"network file {path} is truncated or not JSON ({exc})") from exc
+        return cls.from_dict(data, source=f"network file {path}")
+
+    def __repr__(self) -> str:
+        if hasattr(self, "centers_"):
+            return (f"RBFNetwork({self.n_inputs} inputs -> {self.n_outputs} outputs, {self.n_neurons} neurons, "
+                    f"spread={self.spread_:.4g})")
+        return f"RBFNetwork(spread={self.spread}, max_neurons={self.max_neurons}, method={self.method!r}, unfitted)"

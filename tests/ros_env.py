@@ -1,0 +1,90 @@
+"""Helpers for the ROS tests: environment, in-process context, spinning with a deadline.
+
+Every ROS test module calls ``ros_env.setup(__name__)`` (or uses :func:`ros_context`)
+before ``rclpy.init``: discovery stays on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
+and each module gets its own ROS_DOMAIN_ID, so test modules (and parallel CI jobs on
+other domains) never see each other's nodes. CI runs these tests inside a loopback-only
+network namespace (``unshare -n`` + ``ip link set lo up``).
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+import tempfile
+import time
+import zlib
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+
+#: fixed domains for the known ROS test modules; any other module hashes into 51..100
+DOMAINS = {
+    "test_ros_model_node": 41,
+    "test_ros_surrogate_node": 42,
+    "test_ros_optimizer": 43,
+    "test_msgs_py": 44,
+}
+
+
+def add_src_paths() -> None:
+    """Make the in-tree packages importable when they are not installed."""
+    for pkg in ("tilt_model", "tilt_msgs_py", "tilt_optimizer", "tilt_surrogate"):
+        p = str(REPO / "src" / pkg)
+        if p not in sys.path:
+            sys.path.append(p)
+
+
+def domain_id(module_name: str) -> int:
+    base = module_name.rsplit(".", 1)[-1]
+    if base in DOMAINS:
+        return DOMAINS[base]
+    return 51 + zlib.crc32(base.encode()) % 50
+
+
+def setup(module_name: str) -> int:
+    """Set the ROS environment for ``module_name``; returns its ROS_DOMAIN_ID."""
+    add_src_paths()
+    dom = domain_id(module_name)
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_DOMAIN_ID"] = str(dom)
+    os.environ.setdefault("ROS_LOG_DIR", os.path.join(tempfile.gettempdir(), "tilt_ros_test_logs"))
+    os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    return dom
+
+
+@contextlib.contextmanager
+def ros_context(module_name: str):
+    """An initialized rclpy Context on the module's domain, shut down afterwards."""
+    import rclpy
+    from rclpy.context import Context
+
+    dom = setup(module_name)
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=dom)
+    try:
+        yield ctx
+    finally:
+        with contextlib.suppress(Exception):
+            rclpy.shutdown(context=ctx)
+
+
+def call(executor, client, request, timeout: float = 10.0):
+    """Call a service through ``executor`` and return the response (fails after ``timeout``)."""
+    if not client.wait_for_service(timeout_sec=timeout):
+        raise TimeoutError(f"service {client.srv_name} not available after {timeout} s")
+    fut = client.call_async(request)
+    executor.spin_until_future_complete(fut, timeout_sec=timeout)
+    if not fut.done():
+        raise TimeoutError(f"no answer from {client.srv_name} within {timeout} s")
+    return fut.result()
+
+
+def spin_until(executor, predicate, timeout: float = 10.0, step: float = 0.05) -> bool:
+    """Spin ``executor`` until ``predicate()`` is true or ``timeout`` passes."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if predicate():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return bool(predicate())
