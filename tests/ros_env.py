@@ -88,3 +88,34 @@ def spin_until(executor, predicate, timeout: float = 10.0, step: float = 0.05) -
             return True
         executor.spin_once(timeout_sec=step)
     return bool(predicate())
+
+
+class SpinThread:
+    """Spin one node in its own executor and daemon thread; ``close()`` stops and destroys it."""
+
+    def __init__(self, node, executor=None):
+        import threading
+
+        from rclpy.executors import SingleThreadedExecutor
+
+        self.node = node
+        self.executor = executor or SingleThreadedExecutor(context=node.context)
+        self.executor.add_node(node)
+        self._stop = False
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self):
+        try:
+            while not self._stop and self.node.context.ok():
+                self.executor.spin_once(timeout_sec=0.05)
+        except Exception:  # noqa: BLE001 - context shut down
+            pass
+
+    def close(self):
+        self._stop = True
+        self.thread.join(timeout=5.0)
+        with contextlib.suppress(Exception):
+            self.executor.shutdown(timeout_sec=1.0)
+        with contextlib.suppress(Exception):
+            self.node.destroy_node()

@@ -22,11 +22,11 @@ import os
 import threading
 import time
 
-import numpy as np
 import rclpy
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tilt_interfaces.msg import ModelBatch
 from tilt_interfaces.srv import EvaluateModel
 
@@ -80,8 +80,9 @@ class ModelNode(Node):
         super().__init__(node_name, **kwargs)
         self.declare_parameter(
             "plants", [],
-            ParameterDescriptor(type=ParameterType.PARAMETER_STRING_ARRAY,
-                                description="plant or case names served; empty = all known"),
+            # dynamic typing: an empty list would otherwise fix the type to BYTE_ARRAY
+            ParameterDescriptor(dynamic_typing=True,
+                                description="string[]: plant or case names served; empty = all known"),
         )
         self.declare_parameter("max_batch", 100_000,
                                ParameterDescriptor(description="largest number of points (rows) per request"))
@@ -103,7 +104,12 @@ class ModelNode(Node):
 
     # -- parameters -------------------------------------------------------------------
     def allowed_plants(self) -> list[str]:
-        return [str(p) for p in self.get_parameter("plants").value or [] if str(p)]
+        value = self.get_parameter("plants").value
+        if value is None or isinstance(value, (bytes, bytearray)):
+            return []
+        if isinstance(value, str):
+            value = value.split(",")
+        return [str(p).strip() for p in value if str(p).strip()]
 
     def plant(self, name: str) -> Plant:
         """The (cached) plant for ``name``, checking the ``plants`` parameter."""
@@ -179,7 +185,7 @@ def main(args=None):
     node = ModelNode()
     try:
         rclpy.spin(node)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
         node.destroy_node()

@@ -18,8 +18,8 @@ the plain PSO of eq. (18); :func:`pso` is that, for the baseline.)
 
 Choices the paper leaves open, made here and documented in docs/method.md:
 
-* Step size h (not given in the paper): option ``step``; default 1.0 -- see the study in
-  ``bench/study_step.py`` and docs/method.md.
+* Step size h (not given in the paper): option ``step``; default 2.0 (``DEFAULT_STEP``) --
+  see the study in ``bench/study_step.py`` and docs/method.md.
 * The random numbers rand_SR, rand_SL are drawn per particle and per dimension each
   generation (as in standard PSO) and held fixed through the four RK4 stages.
 * Everything runs in coordinates normalized to the unit box of ``bounds``.
@@ -39,7 +39,13 @@ from typing import Callable
 
 import numpy as np
 
-__all__ = ["dpsork", "pso", "SwarmResult", "SwarmState", "TABLE1", "coefficient"]
+__all__ = ["dpsork", "pso", "SwarmResult", "SwarmState", "TABLE1", "DEFAULT_STEP", "coefficient"]
+
+#: RK4 step size h of eq. (20). The paper does not give it; ``bench/study_step.py`` compares
+#: h = 0.25 ... 3 over 5 seeds on both benchmark cases (docs/method.md): h = 2 was best on
+#: both (and on a sphere), smaller h lets the strongly damped flow of eq. (19) collapse the
+#: swarm early, larger h leaves RK4's stability region and the swarm scatters.
+DEFAULT_STEP = 2.0
 
 #: Table 1 of the paper: (initial, final) values of the time-varying coefficients
 TABLE1 = {
@@ -237,7 +243,7 @@ def dpsork(
     *,
     n_particles: int = TABLE1["n_particles"],
     max_generations: int = TABLE1["max_generations"],
-    step: float = 1.0,
+    step: float = DEFAULT_STEP,
     inertia: tuple[float, float] = TABLE1["inertia"],
     self_recognition: tuple[float, float] = TABLE1["self_recognition"],
     social_learning: tuple[float, float] = TABLE1["social_learning"],

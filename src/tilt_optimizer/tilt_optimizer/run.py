@@ -21,14 +21,12 @@ from tilt_model.plant import Plant, PlantError
 from . import __version__
 from .baselines import pso_baseline, qmc_baseline, random_baseline
 from .cases import Case, get_case
-from .dpsork import dpsork
+from .dpsork import DEFAULT_STEP, dpsork
 from .pattern import NetworkSettings, PatternProblem
 from .simulate import rk4, rms_error
 
 __all__ = ["run_case", "RunFolderError", "prepare_run_dir", "DEFAULT_STEP"]
 
-#: RK4 step h of eq. (20) used unless a run asks for another (study: docs/method.md)
-DEFAULT_STEP = 2.0
 
 
 class RunFolderError(RuntimeError):
@@ -90,6 +88,8 @@ def run_case(
     write: bool = True,
     progress: Callable[[int, dict], None] | None = None,
     recorder=None,
+    record: bool = True,
+    resume=None,
 ) -> dict:
     """Optimize the sample pattern of ``case`` with DPSORK and compare with the baselines.
 
@@ -109,9 +109,25 @@ def run_case(
     progress : callable, optional
         ``progress(generation, info)`` after every generation.
     recorder : optional
-        An object with ``config(dict)``, ``generation(gen, info)``, ``result(dict)``
-        methods (the MCAP run recorder); called as the run goes.
+        An object with ``config(dict)``, ``wrap_plant(plant)``, ``generation(gen, info)``,
+        ``result(report, scores=, problem=)`` and ``close()`` (the MCAP run recorder);
+        by default (``record=True`` and a run folder) ``tilt_msgs_py.record.RunRecorder``
+        writes ``run.mcap`` in the run folder.
+    resume : path, optional
+        A run folder whose ``run.mcap`` was cut short (killed): continue from its last
+        recorded generation, with its configuration, to the same result as an
+        uninterrupted run with the same seed.
     """
+    resumed = None
+    if resume is not None:
+        from tilt_msgs_py.record import load_resume
+
+        resumed = load_resume(Path(resume))  # config, SwarmState, elite/mean history
+        cfg = resumed.config
+        case = cfg["case"]["name"]
+        seed, samples, particles = cfg["seed"], cfg["samples"], cfg["particles"]
+        generations, step, random_draws = cfg["generations"], cfg["rk4_step"], cfg["random_draws"]
+        out_dir, force = resume, True
     if isinstance(case, str):
         case = get_case(case)
     plant = model if model is not None else case.plant()
@@ -128,6 +144,12 @@ def run_case(
     run_dir = None
     if write:
         run_dir = prepare_run_dir(out_dir or _default_run_dir(case.name, seed), force=force)
+        if recorder is None and record:
+            from tilt_msgs_py.record import RunRecorder
+
+            recorder = RunRecorder(run_dir / "run.mcap", resumed=resumed)
+    if recorder is not None:
+        plant = recorder.wrap_plant(plant)
 
     network = NetworkSettings.rule(n_samples, plant.input_dim, spread=case.spread, max_neurons=case.max_neurons)
     problem = PatternProblem(plant, n_samples, case.grid_shape, network=network)
@@ -171,7 +193,11 @@ def run_case(
         return False
 
     result = dpsork(problem, problem.particle_bounds, n_particles=n_particles, max_generations=n_generations,
-                    step=h, seed=streams[0], callback=callback)
+                    step=h, seed=streams[0], callback=callback,
+                    resume_state=resumed.state if resumed is not None else None)
+    if resumed is not None:  # the generations before the interruption, from the record
+        result.elite_fun = np.concatenate([resumed.elite_mse, result.elite_fun])
+        result.mean_fun = np.concatenate([resumed.mean_mse, result.mean_fun])
     wall_s = time.perf_counter() - t0
     best = problem.score(result.x)
 
@@ -217,8 +243,10 @@ def run_case(
         sim = _time_response(case, plant, nets)
         report["time_response"] = {"x0": case.simulation["x0"], "dt_s": case.simulation["dt_s"],
                                    "t_end_s": case.simulation["t_end_s"], "rms_error": sim["rms_error"]}
+    if resumed is not None:
+        report["resumed_from_generation"] = int(resumed.state.generation)
     if recorder is not None:
-        recorder.result(report, scores=scores, problem=problem)
+        recorder.result(report, scores=scores, problem=problem, time_response=sim)
     if write:
         best.network.save(run_dir / "network.json")
         if "random" in scores:
@@ -233,6 +261,8 @@ def run_case(
         with open(run_dir / "report.json", "w") as fh:
             json.dump(report, fh, indent=1)
             fh.write("\n")
+    if recorder is not None:
+        recorder.close()
     return report
 
 

@@ -1,0 +1,268 @@
+"""Section 2.1.1: one rotor by blade element theory (eqs. 1-2), quasi-steady Pitt-Peters
+inflow (eqs. 3-5) and quasi-steady gimbal flapping in multi-blade coordinates (eqs. 6-9).
+
+Everything is vectorized over M rotors (two per flight condition).  The rotor is
+computed in its own *standard* frame: a counter-clockwise rotor seen from the thrust side
+("above"), hub axes x forward (toward the nose in helicopter mode), y right, z along the
+mast away from the thrust, azimuth psi measured from the aft (downstream) blade position
+in the direction of rotation, flap beta positive toward the thrust side.  The
+clockwise rotor is mapped into this frame by a mirror image about the hub x-z plane
+(model.py), so both rotors run through exactly the same code.
+
+Non-dimensional quantities are per Omega R (velocities), Omega (rates),
+rho pi R^2 (Omega R)^2 (forces) and rho pi R^2 (Omega R)^2 R (moments).
+
+Velocities at a blade element (small flap angles, as in eq. 6):
+  u_T = r (1 - r_bar) + mu_x sin(psi) + mu_y cos(psi)                 (toward the leading edge)
+  u_P = mu_z - lambda(r, psi) + r (p sin psi + q cos psi) - r beta' - beta (mu_y sin psi - mu_x cos psi)
+  (u_P is the up-flow through the disc, so alpha = theta + atan2(u_P, u_T))
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from . import params as P
+
+_K15PI64 = 15.0 * np.pi / 64.0
+
+
+class RotorGrid:
+    """Azimuth stations (K) and radial Gauss points between root cutout and tip loss."""
+
+    def __init__(self, n_azimuth: int = P.N_AZIMUTH, n_radial: int = P.N_RADIAL,
+                 n_radial_flap: int = P.N_RADIAL_FLAP):
+        self.K = int(n_azimuth)
+        psi = 2.0 * np.pi * np.arange(self.K) / self.K
+        self.cos = np.cos(psi)
+        self.sin = np.sin(psi)
+        r0, r1 = P.ROOT_CUTOUT, P.TIP_LOSS
+
+        def gauss(n):
+            x, w = np.polynomial.legendre.leggauss(int(n))
+            return 0.5 * (r1 - r0) * x + 0.5 * (r1 + r0), 0.5 * (r1 - r0) * w
+
+        self.r, self.w = gauss(n_radial)
+        self.wr = self.w * self.r
+        self.r_f, self.w_f = gauss(n_radial_flap)
+        self.twist = P.TWIST_RAD * (self.r - 0.75)  # linear twist about the 0.75R reference
+        self.twist_f = P.TWIST_RAD * (self.r_f - 0.75)
+
+
+GRID = RotorGrid()
+
+#: rotor constants
+SIGMA = P.SOLIDITY
+A0 = P.LIFT_SLOPE_PER_RAD
+GAMMA = P.LOCK_NUMBER
+KP = np.tan(P.DELTA3_RAD)  # pitch-flap coupling: theta = theta_control - KP * beta_cyclic
+# eq. (6) stiffness of the cyclic flap modes of a gimbaled rotor: the hub spring acts on
+# the tip-path-plane tilt, K_hub = (N_b / 2) K_beta per blade -> nu^2 - 1 for cyclic
+NU2_MINUS_1 = 2.0 * P.HUB_SPRING_NMPRAD / (P.N_BLADES * P.BLADE_FLAP_INERTIA_KGM2 * P.OMEGA_RADPS**2)
+BETA0 = P.PRECONE_RAD  # gimbal: coning fixed at the precone (row 1 of Pi is the identity)
+
+
+def _project(f, w, grid):
+    """(2/K) sum_k [cos, sin](psi_k) sum_j w_j f[:, k, j] -> (M, 2) first harmonics."""
+    g = f @ w  # (M, K)
+    return np.stack([g @ grid.cos, g @ grid.sin], axis=1) * (2.0 / grid.K)
+
+
+def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c, theta1s,
+                          grid: RotorGrid = GRID):
+    """Eqs. (6)-(9): quasi-steady cyclic flap as an affine function of the inflow.
+
+    With linear aerodynamics (eq. 6 as printed) the right-hand side Sigma is affine in
+    beta_MBC and in [lambda0, lambda1c, lambda1s]; the radial integral is done with 3
+    Gauss points over [r0, r1] (exact for the polynomial integrand) and the azimuthal
+    harmonic balance over the K stations (exact up to harmonic K-1).  Returns
+    (beta_base (M,2), B (M,2,3)) with [beta1c, beta1s] = beta_base + B @ lambda.
+    """
+    c = grid.cos[None, :, None]
+    s = grid.sin[None, :, None]
+    r = grid.r_f[None, None, :]
+    mx, my, mz = mu_x[:, None, None], mu_y[:, None, None], mu_z[:, None, None]
+    uT = r * (1.0 - r_bar[:, None, None]) + mx * s + my * c
+    th = (theta0[:, None, None] + grid.twist_f[None, None, :]
+          + theta1c[:, None, None] * c + theta1s[:, None, None] * s)
+    uP0 = mz + r * (p_bar[:, None, None] * s + q_bar[:, None, None] * c) - BETA0 * (my * s - mx * c)
+    wr = grid.w_f * grid.r_f  # flap moment arm r in the integral of eq. (6)
+    F_theta = _project(uT * uT * th + uT * uP0, wr, grid)  # (M, 2)
+    G = np.stack([_project(-uT, wr, grid),
+                  _project(-uT * r * c, wr, grid),
+                  _project(-uT * r * s, wr, grid)], axis=2)  # (M, 2, 3): d/d lambda
+    inplane = mx * c - my * s
+    f1 = -KP * uT * uT * c + uT * (r * s + c * inplane)  # coefficient of beta1c
+    f2 = -KP * uT * uT * s + uT * (-r * c + s * inplane)  # coefficient of beta1s
+    A = np.stack([_project(f1, wr, grid), _project(f2, wr, grid)], axis=2)  # (M, 2, 2)
+    # eq. (9): Pi beta = Sigma, with Pi = (nu^2 - 1) I for the cyclic rows (gimbal spring
+    # + centrifugal) and the aerodynamic part of Sigma that depends on beta moved left:
+    #   [(nu^2-1) I - gamma/2 A] beta = [2 p, -2 q] + gamma/2 (F_theta + G lambda)
+    h = 0.5 * GAMMA
+    Pm = NU2_MINUS_1 * np.eye(2)[None] - h * A
+    det = Pm[:, 0, 0] * Pm[:, 1, 1] - Pm[:, 0, 1] * Pm[:, 1, 0]
+    inv = np.empty_like(Pm)
+    inv[:, 0, 0] = Pm[:, 1, 1] / det
+    inv[:, 1, 1] = Pm[:, 0, 0] / det
+    inv[:, 0, 1] = -Pm[:, 0, 1] / det
+    inv[:, 1, 0] = -Pm[:, 1, 0] / det
+    rhs = np.stack([2.0 * p_bar, -2.0 * q_bar], axis=1) + h * F_theta  # gyroscopic + aero
+    beta_base = np.einsum("mij,mj->mi", inv, rhs)
+    B = h * np.einsum("mij,mjk->mik", inv, G)
+    return beta_base, B
+
+
+def _cl_cd(alpha):
+    """Blade section: linear lift with a smooth saturation at CLMAX, parabolic drag."""
+    x = A0 * alpha
+    y = x * (1.0 / P.BLADE_CLMAX)
+    y *= y
+    y *= y
+    cl = x / np.sqrt(np.sqrt(1.0 + y))
+    cd = P.BLADE_CD0 + P.BLADE_CD2 * alpha * alpha
+    return cl, cd
+
+
+def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRID):
+    """Eqs. (1)-(2) on the (M, K, radial) grid.
+
+    ``st``: dict of (M,) arrays (mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c,
+    theta1s); ``lam``: (M,3) [lambda0, lambda1c, lambda1s] (lambda0 the uniform induced
+    part); ``beta``: (M,2) [beta1c, beta1s].  Returns C_T, C_Ls, C_Mc (first-harmonic lift
+    moments, positive for lift on the psi=90 / psi=0 side) and, when ``final``, C_H, C_S, C_Q.
+    """
+    c, s = grid.cos[None, :], grid.sin[None, :]
+    b1c, b1s = beta[:, 0:1], beta[:, 1:2]
+    beta_k = BETA0 + b1c * c + b1s * s  # (M, K) eq. (7): beta_i = T_beta beta_MBC
+    dbeta_k = -b1c * s + b1s * c
+    mx, my = st["mu_x"][:, None], st["mu_y"][:, None]
+    th_k = (st["theta0"][:, None] + (st["theta1c"][:, None] - KP * b1c) * c
+            + (st["theta1s"][:, None] - KP * b1s) * s)
+    A_k = st["mu_z"][:, None] - lam[:, 0:1] - beta_k * (my * s - mx * c)
+    B_k = (st["p_bar"][:, None] * s + st["q_bar"][:, None] * c
+           - lam[:, 1:2] * c - lam[:, 2:3] * s - dbeta_k)
+    r = grid.r[None, None, :]
+    uT = r * (1.0 - st["r_bar"][:, None, None]) + (mx * s + my * c)[:, :, None]
+    uP = r * B_k[:, :, None]
+    uP += A_k[:, :, None]
+    U = np.sqrt(uT * uT + uP * uP)
+    alpha = np.arctan2(uP, uT)
+    alpha += th_k[:, :, None]
+    alpha += grid.twist[None, None, :]
+    cl, cd = _cl_cd(alpha)
+    fp = U * (cl * uT + cd * uP)  # eq. (2): dF_p / (1/2 rho c (Omega R)^2)
+    cosb = np.cos(beta_k)
+    k = SIGMA / (2.0 * grid.K)
+    fp_w = fp @ grid.w  # (M, K) radial integral
+    fp_wr = fp @ grid.wr
+    out = {
+        "C_T": k * np.sum(fp_w * cosb, axis=1),  # eq. (1) T
+        "C_Ls": k * np.sum(fp_wr * s, axis=1),  # lift moment, sin psi side
+        "C_Mc": k * np.sum(fp_wr * c, axis=1),  # lift moment, cos psi side
+    }
+    if final:
+        ft = U * (cd * uT - cl * uP)  # eq. (2): dF_t
+        ft_w = ft @ grid.w
+        sinb = np.sin(beta_k)
+        out["C_H"] = k * np.sum(ft_w * s - fp_w * sinb * c, axis=1)  # eq. (1) H (aft +)
+        out["C_S"] = k * np.sum(-ft_w * c - fp_w * sinb * s, axis=1)  # eq. (1) S (right +)
+        out["C_Q"] = k * np.sum((ft @ grid.wr) * cosb, axis=1)  # eq. (1) Q
+    return out
+
+
+def _pitt_peters_targets(st, lam0, bet):
+    """Eqs. (4)-(5): quasi-steady Pitt-Peters inflow from C_T and the hub lift moments.
+
+    The moment harmonics are rotated into the hub-wind frame (wake skew along the
+    in-plane wind), L_nl applied, and the result rotated back.  L_nl is used in the
+    symmetric form of Peters & HaQuang (1988) with the moments written as first-harmonic
+    lift moments (lift on the downstream side -> more inflow there), see the docs.
+    """
+    mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
+    mu2 = mx * mx + my * my
+    mu = np.sqrt(mu2)
+    lam_t = lam0 - mz  # resultant inflow lambda_m - mu_z (down through the disc)
+    VT = np.sqrt(mu2 + lam_t * lam_t)
+    VT = np.maximum(VT, 1e-6)
+    V = (mu2 + lam_t * (lam_t + lam0)) / VT  # eq. (5) mass-flow parameter
+    V = np.maximum(V, 1e-3)
+    sa = np.clip(lam_t / VT, -0.999, 1.0)  # sin of the wake angle alpha
+    tau = np.sqrt((1.0 - sa) / (1.0 + sa))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cz = np.where(mu > 0, mx / np.where(mu > 0, mu, 1.0), 1.0)
+        sz = np.where(mu > 0, my / np.where(mu > 0, mu, 1.0), 0.0)
+    CT, CLs, CMc = bet["C_T"], bet["C_Ls"], bet["C_Mc"]
+    CMc_w = CMc * cz - CLs * sz
+    CLs_w = CMc * sz + CLs * cz
+    l0 = 0.5 * CT / VT + _K15PI64 * tau * CMc_w / V
+    l1s_w = 4.0 / (1.0 + sa) * CLs_w / V
+    l1c_w = _K15PI64 * tau * CT / VT + 4.0 * sa / (1.0 + sa) * CMc_w / V
+    l1c = l1c_w * cz + l1s_w * sz
+    l1s = -l1c_w * sz + l1s_w * cz
+    # approximate d(l0 target)/d lambda0 for the Newton step on lambda0 (linear BET slope)
+    dCT = -0.25 * SIGMA * A0 * (P.TIP_LOSS**2 - P.ROOT_CUTOUT**2)
+    dl0 = 0.5 * dCT / VT - 0.5 * CT * lam_t / VT**3
+    return np.stack([l0, l1c, l1s], axis=1), dl0
+
+
+def _initial_lambda0(st):
+    """Cheap start: uniform inflow from linear blade theory + momentum theory."""
+    mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
+    mu2 = mx * mx + my * my
+    th = st["theta0"]
+    lam0 = np.full_like(th, 0.05)
+    for _ in range(12):
+        CT = 0.5 * SIGMA * A0 * (th * (1.0 / 3.0 + 0.5 * mu2) + 0.5 * (mz - lam0))
+        lt = lam0 - mz
+        VT = np.sqrt(mu2 + lt * lt) + 1e-6
+        f = lam0 - 0.5 * CT / VT
+        df = 1.0 + 0.125 * SIGMA * A0 / VT + 0.5 * CT * lt / VT**3
+        lam0 = lam0 - f / np.maximum(df, 0.5)
+        lam0 = np.clip(lam0, -0.5, 0.5)
+    return lam0
+
+
+def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER,
+                grid: RotorGrid = GRID):
+    """Solve inflow (eqs. 3-5) and flapping (eq. 9) to convergence for every rotor.
+
+    Per-rotor iteration: flapping from the current inflow (affine, exact), blade element
+    pass for C_T and the lift moments, Pitt-Peters targets; Newton step on lambda0 and a
+    relaxed fixed-point step on the harmonics.  Each rotor stops when the largest change of
+    [lambda0, lambda1c, lambda1s] is below ``tol``; rotors still moving after ``max_iter``
+    (or non-finite) come back with ``converged=False``.
+    """
+    M = st["theta0"].shape[0]
+    beta_base, Bl = flapping_coefficients(st["mu_x"], st["mu_y"], st["mu_z"], st["p_bar"],
+                                          st["q_bar"], st["r_bar"], st["theta0"],
+                                          st["theta1c"], st["theta1s"], grid)
+    lam = np.zeros((M, 3))
+    lam[:, 0] = _initial_lambda0(st)
+    converged = np.zeros(M, dtype=bool)
+    iters = np.zeros(M, dtype=int)
+    active = np.arange(M)
+    relax = 1.0
+    for it in range(max_iter):
+        if active.size == 0:
+            break
+        sub = {k: v[active] for k, v in st.items()}
+        la = lam[active]
+        beta = beta_base[active] + np.einsum("mij,mj->mi", Bl[active], la)
+        bet = blade_element_pass(sub, la, beta, False, grid)
+        target, dl0 = _pitt_peters_targets(sub, la[:, 0], bet)
+        new = la + relax * (target - la)
+        J = 1.0 - dl0
+        new[:, 0] = la[:, 0] - (la[:, 0] - target[:, 0]) / J
+        change = np.max(np.abs(new - la), axis=1)
+        finite = np.isfinite(change)
+        lam[active] = np.where(finite[:, None], new, la)
+        iters[active] = it + 1
+        done = finite & (change < tol)
+        converged[active[done]] = True
+        active = active[finite & ~done]
+    beta = beta_base + np.einsum("mij,mj->mi", Bl, lam)
+    out = blade_element_pass(st, lam, beta, True, grid)
+    out["lambda"] = lam
+    out["beta"] = beta
+    out["converged"] = converged & np.isfinite(out["C_T"])
+    out["iterations"] = iters
+    return out

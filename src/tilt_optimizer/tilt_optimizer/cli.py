@@ -1,0 +1,234 @@
+"""``tiltrotor``: the suite's command line.
+
+    tiltrotor optimize CASE [--seed S] [--json] ...   DPSORK sample-pattern run + baselines
+    tiltrotor study [--repeats R] ...                  the parameter study of Figures 9-10
+    tiltrotor cases                                    list the cases
+    tiltrotor trim / field                             the XV-15 model (tilt_model.cli)
+    tiltrotor launch CASE                              the ROS 2 node suite (launcher)
+    tiltrotor bag info|compare|replay                  MCAP run records
+
+Progress goes to stderr and results to stdout, so ``--json`` output stays parseable.
+Errors print one line naming the problem and exit with status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from . import __version__
+
+EXIT_USAGE = 2
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {k: _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else str(v)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    return obj
+
+
+def _parse_bounds(text: str | None):
+    if text is None:
+        return None
+    try:
+        pairs = [tuple(float(v) for v in part.split(",")) for part in text.split(";") if part.strip()]
+    except ValueError as exc:
+        raise ValueError(f"--bounds {text!r}: expected 'lo,hi;lo,hi;...' ({exc})") from None
+    if not pairs or any(len(p) != 2 for p in pairs):
+        raise ValueError(f"--bounds {text!r}: expected 'lo,hi;lo,hi;...'")
+    for i, (lo, hi) in enumerate(pairs):
+        if not lo < hi:
+            raise ValueError(f"--bounds: input {i + 1} has lower >= upper ({lo} >= {hi})")
+    return pairs
+
+
+def _resolve_case(args):
+    from tilt_model.plant import load_plant_spec
+
+    from .cases import custom_case, get_case
+
+    if ":" in args.case:
+        plant = load_plant_spec(args.case, _parse_bounds(args.bounds))
+        return custom_case(plant, args.samples, args.grid)
+    if args.bounds:
+        raise ValueError("--bounds is for a plant given as module:function, not for a named case")
+    return get_case(args.case)
+
+
+def _summary_line(report: dict) -> str:
+    b = report.get("baselines", {})
+    parts = [f"{report['case']}: N={report['samples']} seed={report['seed']}",
+             f"optimized MSE {report['optimized']['mse']:.3e} (test {report['optimized']['test_mse']:.3e})"]
+    if b:
+        parts.append(f"random mean {b['random']['mse_mean']:.3e} / median {b['random']['mse_median']:.3e}")
+        parts.append(f"LHS {b['lhs']['mse']:.3e}  Sobol {b['sobol']['mse']:.3e}  PSO {b['pso']['mse']:.3e}")
+        parts.append(f"random mean / optimized = {report['ratio_random_mean_to_optimized']:.1f}x")
+    parts.append(f"optimizer {report['wall_s']:.2f} s, {report['evaluations']} fitness evaluations")
+    if report.get("time_response"):
+        for lab, rms in report["time_response"]["rms_error"].items():
+            parts.append(f"time response RMS error, {lab}: " + ", ".join(f"{k} {v:.3g}" for k, v in rms.items()))
+    parts.append(f"run folder: {report['run_dir']}")
+    return "\n".join(parts)
+
+
+def cmd_optimize(args) -> int:
+    from .run import progress_printer, run_case
+
+    case = _resolve_case(args)
+    generations = args.generations or case.generations
+    if not args.quiet:
+        sys.stderr.write(f"tiltrotor optimize {case.name}: {case.description}\n")
+    report = run_case(
+        case,
+        seed=args.seed,
+        out_dir=args.out,
+        force=args.force,
+        samples=args.samples,
+        particles=args.particles,
+        generations=args.generations,
+        step=args.step,
+        random_draws=args.random_draws,
+        figures=not args.no_figures,
+        progress=None if args.quiet else progress_printer(generations),
+        record=not args.no_record,
+        resume=args.resume,
+    )
+    if args.json:
+        print(json.dumps(_jsonable(report)))
+    else:
+        print(_summary_line(report))
+    return 0
+
+
+def cmd_cases(args) -> int:
+    from .cases import case_names, get_case
+
+    rows = [get_case(n).describe() for n in case_names()]
+    if args.json:
+        print(json.dumps(_jsonable(rows)))
+    else:
+        for r in rows:
+            print(f"{r['name']:22s} N={r['n_samples']:<3d} grid {'x'.join(map(str, r['grid_shape'])):9s} {r['description']}")
+    return 0
+
+
+def cmd_study(args) -> int:
+    from .study import run_study
+
+    result = run_study(
+        case=args.case,
+        samples=args.samples_list,
+        particles=args.particles_list,
+        repeats=args.repeats,
+        generations=args.generations,
+        seed=args.seed,
+        out_dir=args.out,
+        force=args.force,
+        quiet=args.quiet,
+    )
+    if args.json:
+        print(json.dumps(_jsonable(result)))
+    else:
+        for part in ("samples", "particles"):
+            for row in result[part]:
+                print(f"{part:9s} {row['value']:4d}: final elite MSE mean {row['final_mean']:.3e} "
+                      f"[min {row['final_min']:.3e}, max {row['final_max']:.3e}] over {row['repeats']} runs")
+        print(f"figures: {', '.join(result['figures'])} in {result['run_dir']}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tiltrotor",
+        description="Training-sample-pattern optimization (DPSORK) of RBF surrogates for tiltrotor "
+                    "flight dynamics: the optimizer, the XV-15 model, the ROS 2 suite and its records.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("optimize", help="optimize the sample pattern of a case and compare with baselines",
+                       description="Run DPSORK (paper eqs. 19-21, Table 1) on a case's sample-pattern problem "
+                                   "(eq. 17), then the baselines at the same N and network setting: random "
+                                   "patterns, Latin hypercube, Sobol and plain PSO (eq. 18). Writes the network, "
+                                   "the pattern (CSV), report.json, PNG figures and run.mcap into the run folder.")
+    p.add_argument("case", help="case name (see 'tiltrotor cases') or a plant as module:function (with --bounds)")
+    p.add_argument("--samples", type=int, help="N, samples in the pattern (default: the case's)")
+    p.add_argument("--particles", type=int, help="swarm size (default 20, Table 1)")
+    p.add_argument("--generations", type=int, help="generations (default 200, Table 1)")
+    p.add_argument("--step", type=float, help="RK4 step h of eq. (20) (default: see docs/method.md)")
+    p.add_argument("--seed", type=int, default=0, help="master seed; same seed, same numbers (default 0)")
+    p.add_argument("--random-draws", type=int, default=30, help="random patterns in the baseline (default 30)")
+    p.add_argument("--bounds", help="for module:function plants: 'lo,hi;lo,hi;...' per input")
+    p.add_argument("--grid", type=int, help="for module:function plants: validation grid points per input")
+    p.add_argument("--out", help="run folder (default runs/<case>_seed<S>_<time>)")
+    p.add_argument("--force", action="store_true", help="write into a run folder that already holds files")
+    p.add_argument("--resume", metavar="RUN_DIR", help="continue a killed run from its run.mcap record")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.add_argument("--no-record", action="store_true", help="skip the MCAP run record")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=cmd_optimize)
+
+    p = sub.add_parser("cases", help="list the cases")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_cases)
+
+    p = sub.add_parser("study", help="parameter study of sample and particle numbers (paper Figures 9-10)",
+                       description="Repeat DPSORK runs on a case while varying N (particles fixed at 20) and the "
+                                   "particle number (N fixed at 40), as the paper's section 3.2.2; writes "
+                                   "study.json and study_samples.png / study_particles.png.")
+    p.add_argument("--case", default="peaks20")
+    p.add_argument("--samples-list", type=lambda s: [int(v) for v in s.split(",")], default=[10, 20, 40, 80],
+                   help="comma-separated N values (paper: 10..140; default 10,20,40,80)")
+    p.add_argument("--particles-list", type=lambda s: [int(v) for v in s.split(",")], default=[5, 10, 20, 40],
+                   help="comma-separated particle numbers (paper: 5..45; default 5,10,20,40)")
+    p.add_argument("--repeats", type=int, default=3, help="runs per setting (paper: 30; default 3)")
+    p.add_argument("--generations", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="output folder (default runs/study_<case>_<time>)")
+    p.add_argument("--force", action="store_true")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_study)
+
+    for modname in ("tilt_model.cli", "tilt_optimizer.launcher", "tilt_optimizer.simulate_cli",
+                    "tilt_msgs_py.bag_cli"):
+        try:
+            mod = __import__(modname, fromlist=["register"])
+        except ImportError:
+            continue
+        if hasattr(mod, "register"):
+            mod.register(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_USAGE
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        sys.stderr.write("tiltrotor: interrupted\n")
+        return 130
+    except (ValueError, RuntimeError, OSError, LookupError) as exc:
+        sys.stderr.write(f"tiltrotor {args.command}: error: {exc}\n")
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,217 @@
+"""ROS 2 optimizer node: runs optimizer cases with the ROS model service as the true model.
+
+Services
+    ``run_case`` (tilt_interfaces/srv/RunCase): run ``tilt_optimizer.run.run_case`` for
+    a case and seed, with a :class:`~tilt_optimizer.ros_client.RosModelPlant` (calls of
+    ``evaluate_model`` on the model node(s)) for every true-value query. Options
+    (``options_json``) are run_case's keyword overrides: samples, particles, generations,
+    step, random_draws, baselines, figures, write, record, force.
+Topics (published)
+    ``optimizer_progress`` (tilt_interfaces/msg/OptimizerProgress): every generation.
+    ``run_result`` (tilt_interfaces/msg/RunResult): at the end of every run.
+Parameters
+    ``model_namespaces`` (string[], default [""]): namespaces of the model nodes; a batch
+    is split over all of them. ``model_service`` (default "evaluate_model").
+    ``model_plant`` (default ""): plant name sent to the model node; "" = the case name.
+    ``model_timeout`` (s, default 30.0) and ``model_retries`` (default 3): per call.
+    ``out_dir`` (default ""): parent folder of run folders when a request gives none
+    ("" = run_case's default ``runs/``).
+
+Threading: a run blocks the ``run_case`` callback for its whole length; the model client
+has its own node and spin thread, so the calls it makes meanwhile are answered whatever
+executor spins this node. ``main`` uses a MultiThreadedExecutor so parameters and other
+services stay responsive during a run; one run at a time (a second request waits).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import threading
+from pathlib import Path
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
+from rclpy.node import Node
+from tilt_interfaces.msg import OptimizerProgress, RunResult
+from tilt_interfaces.srv import RunCase
+
+from tilt_msgs_py import conversions as cv
+
+from .ros_client import RosModelPlant
+
+__all__ = ["OptimizerNode", "main", "RUN_OPTIONS"]
+
+#: run_case keyword arguments a RunCase request may set through options_json
+RUN_OPTIONS = ("samples", "particles", "generations", "step", "random_draws", "baselines", "figures",
+               "write", "record", "force")
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return str(o)
+    return repr(o)
+
+
+def _clean(o):
+    """JSON-safe copy: NaN/inf as None (JSON has no NaN)."""
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, dict):
+        return {str(k): _clean(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_clean(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _clean(o.tolist())
+    if isinstance(o, np.generic):
+        return _clean(o.item())
+    return o
+
+
+class OptimizerNode(Node):
+    def __init__(self, node_name: str = "optimizer_node", **kwargs):
+        super().__init__(node_name, **kwargs)
+        self.declare_parameter("model_namespaces", [""], ParameterDescriptor(
+            dynamic_typing=True, description="string[]: namespaces of the model nodes; a batch is split over all"))
+        self.declare_parameter("model_service", "evaluate_model",
+                               ParameterDescriptor(description="model service name within each namespace"))
+        self.declare_parameter("model_plant", "",
+                               ParameterDescriptor(description="plant name sent to the model node; '' = the case name"))
+        self.declare_parameter("model_timeout", 30.0, ParameterDescriptor(description="s per model call attempt"))
+        self.declare_parameter("model_retries", 3, ParameterDescriptor(description="retries per model call"))
+        self.declare_parameter("out_dir", "", ParameterDescriptor(
+            description="parent folder of run folders ('' = run_case's default runs/)"))
+        self.progress_pub = self.create_publisher(OptimizerProgress, "optimizer_progress", 100)
+        self.result_pub = self.create_publisher(RunResult, "run_result", 10)
+        self._run_lock = threading.Lock()
+        self.srv = self.create_service(RunCase, "run_case", self._on_run_case,
+                                       callback_group=MutuallyExclusiveCallbackGroup())
+        self.get_logger().info(f"run_case ready; model service {self.model_services()}")
+
+    # -- parameters -----------------------------------------------------------------------
+    def model_namespaces(self) -> list[str]:
+        v = self.get_parameter("model_namespaces").value
+        if v is None or isinstance(v, (bytes, bytearray)):
+            return [""]
+        if isinstance(v, str):
+            v = v.split(",")
+        out = [str(s).strip() for s in v]
+        return out or [""]
+
+    def model_services(self) -> list[str]:
+        from .ros_client import _ns_service
+
+        svc = str(self.get_parameter("model_service").value)
+        return [_ns_service(ns, svc) for ns in self.model_namespaces()]
+
+    def make_model(self, case) -> RosModelPlant:
+        name = str(self.get_parameter("model_plant").value) or case.name
+        return RosModelPlant(
+            name, template=case.plant(), context=self.context,
+            namespaces=self.model_namespaces(), service=str(self.get_parameter("model_service").value),
+            timeout=float(self.get_parameter("model_timeout").value),
+            retries=int(self.get_parameter("model_retries").value),
+            node_name=f"{self.get_name()}_model_client",
+        )
+
+    # -- service ----------------------------------------------------------------------------
+    def _progress(self, case_name: str, seed: int, plant):
+        def cb(gen: int, info: dict):
+            try:
+                self.progress_pub.publish(cv.optimizer_progress(
+                    case_name, gen, elite_fitness=float(info.get("elite_mse", math.nan)),
+                    mean_fitness=float(info.get("mean_mse", math.nan)),
+                    elite_pattern=info.get("elite_pattern"), input_names=plant.input_names,
+                    input_units=[v.unit for v in plant.inputs], evaluations=int(info.get("evaluations", 0)),
+                    wall_time=float(info.get("wall_s", 0.0)), seed=seed,
+                ))
+            except Exception as exc:  # noqa: BLE001 - a progress report never stops a run
+                self.get_logger().warning(f"could not publish progress: {exc}")
+        return cb
+
+    def _on_run_case(self, req, resp):
+        with self._run_lock:
+            return self._run(req, resp)
+
+    def _run(self, req, resp):
+        from .cases import get_case
+        from .run import run_case
+
+        case_name, seed = str(req.case_name), int(req.seed)
+        try:
+            options = json.loads(req.options_json) if req.options_json.strip() else {}
+            if not isinstance(options, dict):
+                raise ValueError("options_json must be a JSON object")
+            unknown = sorted(set(options) - set(RUN_OPTIONS))
+            if unknown:
+                raise ValueError(f"unknown option(s) {unknown}; allowed are {list(RUN_OPTIONS)}")
+            case = get_case(case_name)
+        except Exception as exc:  # noqa: BLE001
+            return self._fail(resp, f"bad request: {exc}")
+        out_dir = str(req.out_dir) or None
+        if out_dir is None and str(self.get_parameter("out_dir").value):
+            from datetime import datetime
+
+            stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
+            out_dir = str(Path(str(self.get_parameter("out_dir").value)) / f"{case.name}_seed{seed}_{stamp}")
+        self.get_logger().info(f"run_case {case_name} seed={seed} options={options}")
+        try:
+            model = self.make_model(case)
+        except Exception as exc:  # noqa: BLE001
+            return self._fail(resp, f"cannot create the model client: {exc}")
+        try:
+            report = run_case(case, seed=seed, model=model, out_dir=out_dir,
+                              progress=self._progress(case.name, seed, model), **options)
+        except Exception as exc:  # noqa: BLE001 - a failed run is an answer, not a crash
+            return self._fail(resp, f"run failed: {type(exc).__name__}: {exc}")
+        finally:
+            model.close()
+        resp.success = True
+        resp.error = ""
+        resp.report_json = json.dumps(_clean(report), default=_json_default)
+        resp.run_dir = str(report.get("run_dir") or "")
+        self.result_pub.publish(cv.json_message(RunResult, resp.report_json, success=True, error="",
+                                                run_dir=resp.run_dir))
+        self.get_logger().info(f"run_case {case_name} done: mse={report.get('optimized', {}).get('mse')}")
+        return resp
+
+    def _fail(self, resp, error: str):
+        self.get_logger().error(error)
+        resp.success = False
+        resp.error = error
+        resp.report_json = ""
+        resp.run_dir = ""
+        try:
+            self.result_pub.publish(cv.json_message(RunResult, "", success=False, error=error, run_dir=""))
+        except Exception:  # noqa: BLE001
+            pass
+        return resp
+
+
+def main(args=None):
+    """``ros2 run tilt_optimizer optimizer_node`` entry point."""
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    rclpy.init(args=args)
+    node = OptimizerNode()
+    executor = MultiThreadedExecutor(num_threads=4)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()

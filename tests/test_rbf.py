@@ -1,0 +1,162 @@
+"""The RBF network: training, batch equivalence, Jacobian, files."""
+import json
+
+import numpy as np
+import pytest
+
+from tilt_surrogate.rbf import (
+    NetworkFileError,
+    NotFittedError,
+    RBFNetwork,
+    _design,
+    default_max_neurons,
+    default_spread,
+    fit_batch,
+    predict_batch,
+    predict_grid_batch,
+)
+
+BOUNDS = [[-2.0, 2.0], [18.0, 22.0]]
+
+
+def peaks(X):
+    return (X[:, 0] * np.exp(-X[:, 0] ** 2 - (X[:, 1] - 20) ** 2))[:, None]
+
+
+@pytest.fixture
+def data():
+    rng = np.random.default_rng(3)
+    X = np.column_stack([rng.uniform(-2, 2, 40), rng.uniform(18, 22, 40)])
+    return X, np.hstack([peaks(X), X[:, :1] ** 2])
+
+
+def test_nothing_learned_before_fit():
+    net = RBFNetwork(spread=0.3)
+    assert "unfitted" in repr(net)
+    with pytest.raises(NotFittedError):
+        net.predict(np.zeros((1, 2)))
+
+
+def test_ols_weights_are_least_squares_on_chosen_centres(data):
+    X, Y = data
+    net = RBFNetwork(spread=0.2, max_neurons=15).fit(X, Y, bounds=BOUNDS)
+    assert net.n_neurons == 15
+    Z = (X - net.lower_) / (net.upper_ - net.lower_)
+    A = np.hstack([np.ones((len(X), 1)), _design(Z, net.centers_, net.width_)])
+    coef, *_ = np.linalg.lstsq(A, Y, rcond=None)
+    np.testing.assert_allclose(net.weights_, coef[1:], atol=1e-9)
+    np.testing.assert_allclose(net.bias_, coef[0], atol=1e-9)
+
+
+def test_more_neurons_never_fit_worse(data):
+    X, Y = data
+    mses = [RBFNetwork(spread=0.2, max_neurons=m).fit(X, Y, bounds=BOUNDS).train_mse_ for m in (2, 5, 10, 20, 39)]
+    assert all(b <= a + 1e-15 for a, b in zip(mses, mses[1:]))
+
+
+def test_mse_goal_stops_early(data):
+    X, Y = data
+    full = RBFNetwork(spread=0.2).fit(X, Y, bounds=BOUNDS)
+    goal = RBFNetwork(spread=0.2, mse_goal=1e-3).fit(X, Y, bounds=BOUNDS)
+    assert goal.n_neurons < full.n_neurons
+    assert goal.train_mse_ <= 1e-3
+
+
+def test_exact_design_interpolates(data):
+    X, Y = data
+    net = RBFNetwork(spread=0.2, method="exact").fit(X, Y, bounds=BOUNDS)
+    np.testing.assert_allclose(net.predict(X), Y, atol=1e-8)
+
+
+def test_basis_is_half_at_spread():
+    net = RBFNetwork(spread=0.25, method="exact")
+    net.fit(np.array([[0.0], [1.0]]), np.array([[0.0], [1.0]]), bounds=[[0.0, 1.0]])
+    h = _design(np.array([[0.25]]), np.array([[0.0]]), net.width_)
+    assert h[0, 0] == pytest.approx(0.5)
+
+
+def test_batch_fit_equals_single_fits(data):
+    X, Y = data
+    rng = np.random.default_rng(0)
+    Zs = rng.uniform(size=(4, 12, 2))
+    Ys = np.sin(5 * Zs[..., :1]) + Zs[..., 1:]
+    fit = fit_batch(Zs, Ys, spread=0.3, max_neurons=8)
+    G = rng.uniform(size=(50, 2))
+    pb = predict_batch(fit, G)
+    for p in range(4):
+        net = RBFNetwork(spread=0.3, max_neurons=8).fit(Zs[p], Ys[p], bounds=[[0, 1], [0, 1]])
+        np.testing.assert_allclose(net.predict(G), pb[p], rtol=1e-10, atol=1e-12)
+
+
+def test_separable_grid_prediction_equals_pointwise():
+    rng = np.random.default_rng(1)
+    for d in (2, 3):
+        Z = rng.uniform(size=(3, 15, d))
+        fit = fit_batch(Z, rng.normal(size=(3, 15, 2)), spread=0.4, max_neurons=10)
+        axes = [np.linspace(0, 1, 7 + i) for i in range(d)]
+        grid = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, d)
+        np.testing.assert_allclose(predict_grid_batch(fit, axes), predict_batch(fit, grid), atol=1e-11)
+
+
+def test_jacobian_matches_central_differences(data):
+    X, Y = data
+    net = RBFNetwork(spread=0.2).fit(X, Y, bounds=BOUNDS)
+    pts = X[:5] * 0.9 + np.array([0.0, 2.0])
+    J = net.jacobian(pts)
+    assert J.shape == (5, 2, 2)
+    for j, h in enumerate((1e-5, 1e-5)):
+        e = np.zeros(2)
+        e[j] = h
+        fd = (net.predict(pts + e) - net.predict(pts - e)) / (2 * h)
+        np.testing.assert_allclose(J[:, :, j], fd, rtol=1e-5, atol=1e-7)
+
+
+def test_default_rules():
+    assert default_spread(40, 2) == pytest.approx(40 ** -0.5)
+    assert default_max_neurons(17) == 16  # the paper's 16 neurons for 17 samples
+    assert default_max_neurons(1) == 1
+
+
+def test_save_load_round_trip(tmp_path, data):
+    X, Y = data
+    net = RBFNetwork(spread=0.2, max_neurons=20).fit(X, Y, bounds=BOUNDS, input_names=["x", "y"],
+                                                      output_names=["z", "x2"], input_units=["m", "s"])
+    path = tmp_path / "net.json"
+    net.save(path)
+    back = RBFNetwork.load(path)
+    np.testing.assert_array_equal(back.predict(X), net.predict(X))
+    assert back.input_names == ["x", "y"] and back.input_units_ == ["m", "s"]
+    assert json.loads(path.read_text())["training"]["max_neurons"] == 20
+
+
+def test_bad_files_are_refused(tmp_path, data):
+    X, Y = data
+    good = tmp_path / "good.json"
+    RBFNetwork(spread=0.2).fit(X, Y, bounds=BOUNDS).save(good)
+    text = good.read_text()
+    cases = {
+        "empty.json": ("", "empty"),
+        "trunc.json": (text[: len(text) // 2], "truncated or not JSON"),
+        "foreign.json": (json.dumps({"hello": 1}), "not a tilt-rbf-network"),
+        "newer.json": (text.replace('"version": 1', '"version": 99'), "newer than this suite"),
+        "damaged.json": (text.replace('"centers"', '"centres"'), "damaged or incomplete"),
+    }
+    for name, (content, match) in cases.items():
+        p = tmp_path / name
+        p.write_text(content)
+        with pytest.raises(NetworkFileError, match=match):
+            RBFNetwork.load(p)
+    (tmp_path / "bin.json").write_bytes(b"\x89PNG\r\n\x00\xff")
+    with pytest.raises(NetworkFileError):
+        RBFNetwork.load(tmp_path / "bin.json")
+    with pytest.raises(NetworkFileError, match="cannot read"):
+        RBFNetwork.load(tmp_path / "missing.json")
+
+
+def test_predict_rejects_bad_shapes(data):
+    X, Y = data
+    net = RBFNetwork(spread=0.2).fit(X, Y, bounds=BOUNDS)
+    with pytest.raises(ValueError, match=r"shape \(N, 2\)"):
+        net.predict(np.zeros((3, 3)))
+    with pytest.raises(ValueError, match="NaN"):
+        net.predict(np.array([[np.nan, 20.0]]))
