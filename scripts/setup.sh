@@ -70,8 +70,10 @@ PKG_STAMP="$VENV/.tilt_packages"
 WANT=$(cd "$REPO" && cat src/*/setup.py src/*/setup.cfg | cksum)
 if [ ! -f "$PKG_STAMP" ] || [ "$(cat "$PKG_STAMP")" != "$WANT" ] || ! "$PY" -c 'import tilt_optimizer, tilt_model, tilt_surrogate, tilt_msgs_py' 2>/dev/null; then
   say "installing the suite's packages (editable)"
+  mkdir -p "$REPO/build"
   "$PY" -m pip install -q --disable-pip-version-check --no-build-isolation --no-deps \
-    -e "$REPO/src/tilt_model" -e "$REPO/src/tilt_surrogate" -e "$REPO/src/tilt_msgs_py" -e "$REPO/src/tilt_optimizer"
+    -e "$REPO/src/tilt_model" -e "$REPO/src/tilt_surrogate" -e "$REPO/src/tilt_msgs_py" -e "$REPO/src/tilt_optimizer" \
+    > "$REPO/build/pip_suite.log" 2>&1 || { cat "$REPO/build/pip_suite.log" >&2; die "installing the suite's packages failed"; }
   echo "$WANT" > "$PKG_STAMP"
 fi
 say "ready: $VENV ($(( $(date +%s) - T0 )) s)"

@@ -32,11 +32,22 @@ die() { echo "[setup_ros] ERROR: $*" >&2; exit 1; }
 
 REPO=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 SRC="$REPO/src/tilt_interfaces"
-BUILD="$REPO/build/tilt_interfaces"
 FIX="$REPO/scripts/cmake/strip_wheel_includes.cmake"
 
 [ -d "$VENV_ARG" ] || die "$VENV_ARG is not a directory (create it first: python3 -m venv $VENV_ARG)"
 VENV=$(cd "$VENV_ARG" && pwd)
+# One build dir per prefix (build/tilt_interfaces/<venv name>-<hash of its path>), so
+# builds for different venvs never disturb each other; a lock serializes runs on one.
+BUILD="$REPO/build/tilt_interfaces/$(basename "$VENV")-$(printf '%s' "$VENV" | cksum | cut -d' ' -f1)"
+mkdir -p "$REPO/build/tilt_interfaces"
+if command -v flock >/dev/null 2>&1; then
+  exec 9>"$BUILD.lock"
+  flock 9 || die "cannot lock $BUILD.lock"
+fi
+if [ -f "$REPO/build/tilt_interfaces/CMakeCache.txt" ]; then  # the old single build dir layout
+  say "removing the old shared build dir contents of build/tilt_interfaces"
+  find "$REPO/build/tilt_interfaces" -mindepth 1 -maxdepth 1 ! -name '*-[0-9]*' -exec rm -rf {} +
+fi
 PY="$VENV/bin/python"
 [ -x "$PY" ] || die "$PY not found: $VENV is not a virtual environment (python3 -m venv $VENV)"
 "$PY" -m pip --version >/dev/null 2>&1 || die "pip is missing in $VENV ($PY -m ensurepip)"
@@ -92,34 +103,42 @@ else
 fi
 
 # ---------------------------------------------------------------------------- 2. build tools
-SUDO_APT=0
-if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then SUDO_APT=1; fi
-need_tool() {  # name, apt package
-  command -v "$1" >/dev/null 2>&1 && return 0
-  if [ $SUDO_APT = 1 ]; then
-    say "$1 not found; running as root with apt-get: apt-get install -y $2"
-    (apt-get install -y "$2" >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y "$2" >/dev/null 2>&1; }) || true
+# (checked only when a build is needed)
+check_build_tools() {
+  SUDO_APT=0
+  if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null 2>&1; then SUDO_APT=1; fi
+  need_tool() {  # name, apt package
     command -v "$1" >/dev/null 2>&1 && return 0
+    if [ $SUDO_APT = 1 ]; then
+      say "$1 not found; running as root with apt-get: apt-get install -y $2"
+      (apt-get install -y "$2" >/dev/null 2>&1 || { apt-get update >/dev/null 2>&1 && apt-get install -y "$2" >/dev/null 2>&1; }) || true
+      command -v "$1" >/dev/null 2>&1 && return 0
+    fi
+    return 1
+  }
+  if ! need_tool cmake cmake; then
+    say "cmake not found; trying the PyPI cmake wheel in $VENV"
+    "$PY" -m pip install --disable-pip-version-check -q "cmake>=3.20" >/dev/null 2>&1 || true
+    [ -x "$VENV/bin/cmake" ] || die "cmake is missing: install it (apt-get install cmake g++, or pip install cmake)"
   fi
-  return 1
+  export PATH="$VENV/bin:$PATH"
+  CMAKE=$(command -v cmake)
+  CMAKE_VER=$("$CMAKE" --version | head -1 | sed 's/[^0-9.]*\([0-9.]*\).*/\1/')
+  if ! printf '3.20\n%s\n' "$CMAKE_VER" | sort -V -C; then
+    say "cmake $CMAKE_VER is too old (need >= 3.20); trying the PyPI cmake wheel in $VENV"
+    "$PY" -m pip install --disable-pip-version-check -q "cmake>=3.20" >/dev/null 2>&1 || true
+    CMAKE=$(command -v cmake)
+    CMAKE_VER=$("$CMAKE" --version | head -1 | sed 's/[^0-9.]*\([0-9.]*\).*/\1/')
+    printf '3.20\n%s\n' "$CMAKE_VER" | sort -V -C \
+      || die "cmake $CMAKE_VER is too old (need >= 3.20): apt-get install cmake, or $PY -m pip install cmake"
+  fi
+  if ! need_tool cc gcc && ! command -v gcc >/dev/null 2>&1; then
+    die "no C compiler found: install one (apt-get install cmake g++)"
+  fi
+  if ! need_tool c++ g++ && ! command -v g++ >/dev/null 2>&1; then
+    die "no C++ compiler found: install one (apt-get install cmake g++)"
+  fi
 }
-if ! need_tool cmake cmake; then
-  say "cmake not found; trying the PyPI cmake wheel in $VENV"
-  "$PY" -m pip install --disable-pip-version-check -q "cmake>=3.20" >/dev/null 2>&1 || true
-  [ -x "$VENV/bin/cmake" ] || die "cmake is missing: install it (apt-get install cmake g++, or pip install cmake)"
-fi
-export PATH="$VENV/bin:$PATH"
-CMAKE=$(command -v cmake)
-CMAKE_VER=$("$CMAKE" --version | head -1 | sed 's/[^0-9.]*\([0-9.]*\).*/\1/')
-if ! printf '3.20\n%s\n' "$CMAKE_VER" | sort -V -C; then
-  die "cmake $CMAKE_VER is too old (need >= 3.20): apt-get install cmake, or $PY -m pip install cmake"
-fi
-if ! need_tool cc gcc && ! command -v gcc >/dev/null 2>&1; then
-  die "no C compiler found: install one (apt-get install cmake g++)"
-fi
-if ! need_tool c++ g++ && ! command -v g++ >/dev/null 2>&1; then
-  die "no C++ compiler found: install one (apt-get install cmake g++)"
-fi
 
 # ---------------------------------------------------------------------------- 3. interfaces
 SHARE="$VENV/share/tilt_interfaces"
@@ -132,15 +151,16 @@ up_to_date() {
 if [ $FORCE = 0 ] && up_to_date; then
   say "tilt_interfaces in $VENV is newer than src/tilt_interfaces (skipping build)"
 else
+  check_build_tools
   export AMENT_PREFIX_PATH="$VENV${AMENT_PREFIX_PATH:+:$AMENT_PREFIX_PATH}"
-  # A build dir configured for another prefix (another venv) is thrown away.
+  # A build dir configured for another prefix (a moved venv) is thrown away.
   if [ -f "$BUILD/CMakeCache.txt" ] && ! grep -qx "CMAKE_INSTALL_PREFIX:PATH=$VENV" "$BUILD/CMakeCache.txt"; then
     say "build dir $BUILD was configured for another prefix; starting it afresh"
     rm -rf "$BUILD"
   fi
   [ $FORCE = 1 ] && rm -rf "$BUILD"
   mkdir -p "$BUILD"
-  say "configuring src/tilt_interfaces (build dir build/tilt_interfaces, prefix $VENV)"
+  say "configuring src/tilt_interfaces (build dir ${BUILD#$REPO/}, prefix $VENV)"
   "$CMAKE" -S "$SRC" -B "$BUILD" \
       -DCMAKE_BUILD_TYPE=Release \
       -DCMAKE_PREFIX_PATH="$VENV" \
@@ -150,7 +170,7 @@ else
       -DCMAKE_PROJECT_INCLUDE="$FIX" \
       -DBUILD_TESTING=OFF > "$BUILD/configure.log" 2>&1 \
     || { tail -30 "$BUILD/configure.log" >&2; die "configure failed (full log: $BUILD/configure.log)"; }
-  say "configured ($(elapsed)); building (log: build/tilt_interfaces/build.log)"
+  say "configured ($(elapsed)); building (log: ${BUILD#$REPO/}/build.log)"
   JOBS=$(nproc 2>/dev/null || echo 2)
   "$CMAKE" --build "$BUILD" -j "$JOBS" > "$BUILD/build.log" 2>&1 \
     || { grep -m 20 -i -B2 -A5 "error" "$BUILD/build.log" >&2 || tail -30 "$BUILD/build.log" >&2; die "build failed (full log: $BUILD/build.log)"; }

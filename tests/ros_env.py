@@ -119,3 +119,15 @@ class SpinThread:
             self.executor.shutdown(timeout_sec=1.0)
         with contextlib.suppress(Exception):
             self.node.destroy_node()
+
+
+def importorskip(module: str):
+    """``pytest.importorskip`` unless TILT_REQUIRE_ROS=1 (set where the setup installed ROS):
+    then a missing module (e.g. tilt_interfaces not built) is an error, not a skip."""
+    import importlib
+
+    import pytest
+
+    if os.environ.get("TILT_REQUIRE_ROS") == "1":
+        return importlib.import_module(module)
+    return pytest.importorskip(module)

@@ -141,7 +141,7 @@ def test_mcap_write_read_with_msgdef():
 
 # ----------------------------------------------------------------------------- with the generated types
 def test_generated_messages_round_trip():
-    pytest.importorskip("tilt_interfaces")
+    ros_env.importorskip("tilt_interfaces")
     from tilt_interfaces.srv import EvaluateModel
 
     X = np.random.default_rng(1).uniform(size=(5, 2))
@@ -171,7 +171,8 @@ def test_generated_messages_round_trip():
 
 def test_rclpy_serialization_matches_mcap_decoding():
     """Bytes rclpy serializes decode with mcap-ros2-support using msgdef()."""
-    pytest.importorskip("tilt_interfaces")
+    pytest.importorskip("rclpy")
+    ros_env.importorskip("tilt_interfaces")
     rclpy_ser = pytest.importorskip("rclpy.serialization")
     from mcap_ros2._dynamic import generate_dynamic
 

@@ -6,11 +6,12 @@ import time
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-pytest.importorskip("tilt_interfaces")
 
 import numpy as np  # noqa: E402
 
 import ros_env  # noqa: E402
+
+ros_env.importorskip("tilt_interfaces")
 
 ros_env.setup(__name__)
 
@@ -64,6 +65,21 @@ def test_batch_split_over_two_model_nodes(ctx, model_nodes):
         np.testing.assert_array_equal(remote.evaluate(X), local.evaluate(X))
     for ns, n in model_nodes.items():
         assert n.n_requests > before[ns]
+
+
+def test_client_splits_finer_when_model_node_max_batch_is_smaller(ctx):
+    from rclpy.parameter import Parameter
+
+    local = get_plant("peaks")
+    server = ros_env.SpinThread(ModelNode(context=ctx, namespace="/m5",
+                                          parameter_overrides=[Parameter("max_batch", value=30)]))
+    try:
+        with RosModelPlant("peaks", context=ctx, namespaces=["/m5"], timeout=5.0) as remote:
+            X = _points(local, 100, seed=9)
+            np.testing.assert_array_equal(remote.evaluate(X), local.evaluate(X))
+            assert remote.max_rows_per_call == 30
+    finally:
+        server.close()
 
 
 def test_refused_request_raises_plant_error(ctx, model_nodes):

@@ -2,11 +2,12 @@
 import pytest
 
 rclpy = pytest.importorskip("rclpy")
-pytest.importorskip("tilt_interfaces")
 
 import numpy as np  # noqa: E402
 
 import ros_env  # noqa: E402
+
+ros_env.importorskip("tilt_interfaces")
 
 ros_env.setup(__name__)
 

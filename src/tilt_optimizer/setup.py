@@ -9,6 +9,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
+        ("share/" + package_name + "/launch", ["launch/suite.launch.py"]),
     ],
     install_requires=["numpy", "scipy", "matplotlib", "tilt_model", "tilt_surrogate", "tilt_msgs_py"],
     zip_safe=True,

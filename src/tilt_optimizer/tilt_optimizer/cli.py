@@ -204,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_study)
 
     for modname in ("tilt_model.cli", "tilt_optimizer.launcher", "tilt_optimizer.simulate_cli",
-                    "tilt_msgs_py.bag_cli"):
+                    "tilt_optimizer.bag_cli", "tilt_msgs_py.bag_cli"):
         try:
             mod = __import__(modname, fromlist=["register"])
         except ImportError:

@@ -12,7 +12,8 @@ Topics (published)
 Parameters
     ``model_namespaces`` (string[], default [""]): namespaces of the model nodes; a batch
     is split over all of them. ``model_service`` (default "evaluate_model").
-    ``model_plant`` (default ""): plant name sent to the model node; "" = the case name.
+    ``model_plant`` (default ""): plant name sent to the model node; "" = the case plant's
+    name when it is a registered plant, else the case name.
     ``model_timeout`` (s, default 30.0) and ``model_retries`` (default 3): per call.
     ``out_dir`` (default ""): parent folder of run folders when a request gives none
     ("" = run_case's default ``runs/``).
@@ -83,7 +84,7 @@ class OptimizerNode(Node):
         self.declare_parameter("model_service", "evaluate_model",
                                ParameterDescriptor(description="model service name within each namespace"))
         self.declare_parameter("model_plant", "",
-                               ParameterDescriptor(description="plant name sent to the model node; '' = the case name"))
+                               ParameterDescriptor(description="plant name sent to the model node; '' = the case's plant (or case) name"))
         self.declare_parameter("model_timeout", 30.0, ParameterDescriptor(description="s per model call attempt"))
         self.declare_parameter("model_retries", 3, ParameterDescriptor(description="retries per model call"))
         self.declare_parameter("out_dir", "", ParameterDescriptor(
@@ -112,9 +113,16 @@ class OptimizerNode(Node):
         return [_ns_service(ns, svc) for ns in self.model_namespaces()]
 
     def make_model(self, case) -> RosModelPlant:
-        name = str(self.get_parameter("model_plant").value) or case.name
+        template = case.plant()
+        name = str(self.get_parameter("model_plant").value)
+        if not name:
+            # a registered plant by its own name (any model node knows it); else the case
+            # name (the model node then builds the case's plant, e.g. an XV-15 slice)
+            from tilt_model import plant_names
+
+            name = template.name if template.name in plant_names() else case.name
         return RosModelPlant(
-            name, template=case.plant(), context=self.context,
+            name, template=template, context=self.context,
             namespaces=self.model_namespaces(), service=str(self.get_parameter("model_service").value),
             timeout=float(self.get_parameter("model_timeout").value),
             retries=int(self.get_parameter("model_retries").value),

@@ -21,6 +21,7 @@ callback of another node that is blocked until the answer comes (the optimizer n
 from __future__ import annotations
 
 import itertools
+import re
 import threading
 import time
 from typing import Sequence
@@ -38,6 +39,12 @@ from tilt_msgs_py import conversions as cv
 __all__ = ["RosModelPlant", "ModelServiceError", "template_plant"]
 
 _ids = itertools.count()
+
+
+class _TooBig(Exception):
+    def __init__(self, message: str, limit: int):
+        super().__init__(message)
+        self.limit = limit
 
 
 class ModelServiceError(RuntimeError):
@@ -89,7 +96,8 @@ class RosModelPlant(Plant):
     retries : int
         Further attempts after the first one fails to get an answer.
     max_rows_per_call : int
-        Larger batches are split into several calls (keep under the node's max_batch).
+        Larger batches are split into several calls; lowered automatically when a model
+        node answers that a batch exceeds its ``max_batch``.
     """
 
     def __init__(self, plant: str, *, template: Plant | None = None, context=None,
@@ -189,6 +197,16 @@ class RosModelPlant(Plant):
     def _evaluate(self, x: np.ndarray):
         if self._closed:
             raise ModelServiceError("this RosModelPlant is closed")
+        for _ in range(3):
+            try:
+                return self._evaluate_parts(x)
+            except _TooBig as exc:  # the model node's max_batch is smaller: split finer, again
+                if exc.limit >= self.max_rows_per_call:
+                    raise PlantError(str(exc)) from None
+                self.max_rows_per_call = exc.limit
+        return self._evaluate_parts(x)
+
+    def _evaluate_parts(self, x: np.ndarray):
         n = x.shape[0]
         if n == 0:
             return np.zeros((0, self.output_dim)), np.zeros(0, dtype=bool)
@@ -229,6 +247,9 @@ class RosModelPlant(Plant):
                     self.n_retries += 1
                     continue
                 if not resp.success:
+                    m = re.search(r"exceeds max_batch=(\d+)", resp.error)
+                    if m:
+                        raise _TooBig(resp.error, max(1, int(m.group(1))))
                     raise PlantError(f"model service {self.service_names[ci]} refused the request: {resp.error}")
                 a, b = parts[pi]
                 Yp, okp, _msgs, names = cv.response_to_arrays(resp)

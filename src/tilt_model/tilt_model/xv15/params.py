@@ -93,7 +93,7 @@ N_AZIMUTH = 12  # K azimuth stations per revolution (eq. 1)
 N_RADIAL = 8  # radial elements: Gauss-Legendre points between r0 and r1 (eq. 1)
 N_RADIAL_FLAP = 3  # Gauss points for the linear-aero flap integral of eq. (6): exact
 INFLOW_TOL = 1e-12  # convergence of [lambda0, lambda1s, lambda1c] (max abs change)
-INFLOW_MAX_ITER = 60  # bounded iteration count; points still moving are reported ok=False
+INFLOW_MAX_ITER = 30  # bounded iteration count; points still moving are reported ok=False
 
 # --- wing (eqs. 10-12) --------------------------------------------------------------
 WING_AREA_M2 = 15.71  # [T2] (TM X-62407 169 ft^2 = 15.70; GTRS 181 ft^2)
@@ -158,4 +158,7 @@ DELTA_DLON_RANGE_DEG = (-10.0, 10.0)  # [ASM]
 DELTA_AIL_RANGE_DEG = (-20.0, 20.0)  # [ASM]
 DELTA_ELE_RANGE_DEG = (-25.0, 25.0)  # [T2 text] paper uses -25..25 (TM X-62407: +-20)
 DELTA_RUD_RANGE_DEG = (-20.0, 20.0)  # [TMX]
-DELTA_IS_RANGE_DEG = (0.0, 90.0)  # paper convention: 0 helicopter, 90 airplane
+DELTA_IS_RANGE_DEG = (0.0, 90.0)
+# [ASM] trim only: the XV-15 longitudinal stick moves cyclic and elevator together; the
+# gearing is the ratio of the paper's full throws (elevator 25 deg : cyclic 15 deg)
+ELEVATOR_GEARING = 25.0 / 15.0  # paper convention: 0 helicopter, 90 airplane

@@ -14,7 +14,7 @@ rho pi R^2 (Omega R)^2 (forces) and rho pi R^2 (Omega R)^2 R (moments).
 
 Velocities at a blade element (small flap angles, as in eq. 6):
   u_T = r (1 - r_bar) + mu_x sin(psi) + mu_y cos(psi)                 (toward the leading edge)
-  u_P = mu_z - lambda(r, psi) + r (p sin psi + q cos psi) - r beta' - beta (mu_y sin psi - mu_x cos psi)
+  u_P = mu_z - lambda(r, psi) + r (p sin psi + q cos psi) - r beta' + beta (mu_y sin psi - mu_x cos psi)
   (u_P is the up-flow through the disc, so alpha = theta + atan2(u_P, u_T))
 """
 from __future__ import annotations
@@ -84,13 +84,13 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     uT = r * (1.0 - r_bar[:, None, None]) + mx * s + my * c
     th = (theta0[:, None, None] + grid.twist_f[None, None, :]
           + theta1c[:, None, None] * c + theta1s[:, None, None] * s)
-    uP0 = mz + r * (p_bar[:, None, None] * s + q_bar[:, None, None] * c) - BETA0 * (my * s - mx * c)
+    uP0 = mz + r * (p_bar[:, None, None] * s + q_bar[:, None, None] * c) + BETA0 * (my * s - mx * c)
     wr = grid.w_f * grid.r_f  # flap moment arm r in the integral of eq. (6)
     F_theta = _project(uT * uT * th + uT * uP0, wr, grid)  # (M, 2)
     G = np.stack([_project(-uT, wr, grid),
                   _project(-uT * r * c, wr, grid),
                   _project(-uT * r * s, wr, grid)], axis=2)  # (M, 2, 3): d/d lambda
-    inplane = mx * c - my * s
+    inplane = my * s - mx * c  # d u_P / d beta (in-plane wind along the flapped blade)
     f1 = -KP * uT * uT * c + uT * (r * s + c * inplane)  # coefficient of beta1c
     f2 = -KP * uT * uT * s + uT * (-r * c + s * inplane)  # coefficient of beta1s
     A = np.stack([_project(f1, wr, grid), _project(f2, wr, grid)], axis=2)  # (M, 2, 2)
@@ -111,45 +111,52 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     return beta_base, B
 
 
-def _cl_cd(alpha):
-    """Blade section: linear lift with a smooth saturation at CLMAX, parabolic drag."""
-    x = A0 * alpha
-    y = x * (1.0 / P.BLADE_CLMAX)
-    y *= y
-    y *= y
-    cl = x / np.sqrt(np.sqrt(1.0 + y))
-    cd = P.BLADE_CD0 + P.BLADE_CD2 * alpha * alpha
-    return cl, cd
-
-
-def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRID):
+def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRID, Bl=None):
     """Eqs. (1)-(2) on the (M, K, radial) grid.
 
     ``st``: dict of (M,) arrays (mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c,
     theta1s); ``lam``: (M,3) [lambda0, lambda1c, lambda1s] (lambda0 the uniform induced
     part); ``beta``: (M,2) [beta1c, beta1s].  Returns C_T, C_Ls, C_Mc (first-harmonic lift
     moments, positive for lift on the psi=90 / psi=0 side) and, when ``final``, C_H, C_S, C_Q.
+    With ``Bl`` (M,2,3) = d beta / d lambda it also returns ``dC`` (M,3,3), the exact
+    derivative of [C_T, C_Ls, C_Mc] with respect to lambda (flapping included), for the
+    Newton step of the inflow iteration.
     """
     c, s = grid.cos[None, :], grid.sin[None, :]
     b1c, b1s = beta[:, 0:1], beta[:, 1:2]
     beta_k = BETA0 + b1c * c + b1s * s  # (M, K) eq. (7): beta_i = T_beta beta_MBC
     dbeta_k = -b1c * s + b1s * c
     mx, my = st["mu_x"][:, None], st["mu_y"][:, None]
+    inpl = my * s - mx * c
     th_k = (st["theta0"][:, None] + (st["theta1c"][:, None] - KP * b1c) * c
             + (st["theta1s"][:, None] - KP * b1s) * s)
-    A_k = st["mu_z"][:, None] - lam[:, 0:1] - beta_k * (my * s - mx * c)
+    A_k = st["mu_z"][:, None] - lam[:, 0:1] + beta_k * inpl
     B_k = (st["p_bar"][:, None] * s + st["q_bar"][:, None] * c
            - lam[:, 1:2] * c - lam[:, 2:3] * s - dbeta_k)
     r = grid.r[None, None, :]
     uT = r * (1.0 - st["r_bar"][:, None, None]) + (mx * s + my * c)[:, :, None]
     uP = r * B_k[:, :, None]
     uP += A_k[:, :, None]
-    U = np.sqrt(uT * uT + uP * uP)
+    U2 = uT * uT
+    U2 += uP * uP
+    U = np.sqrt(U2)
     alpha = np.arctan2(uP, uT)
     alpha += th_k[:, :, None]
     alpha += grid.twist[None, None, :]
-    cl, cd = _cl_cd(alpha)
-    fp = U * (cl * uT + cd * uP)  # eq. (2): dF_p / (1/2 rho c (Omega R)^2)
+    # blade section: linear lift with a smooth saturation at CLMAX, parabolic drag
+    x = A0 * alpha
+    y4 = x * (1.0 / P.BLADE_CLMAX)
+    y4 *= y4
+    y4 *= y4
+    y4 += 1.0  # 1 + y^4
+    D = np.sqrt(np.sqrt(y4))
+    cl = x / D
+    cd = alpha * alpha
+    cd *= P.BLADE_CD2
+    cd += P.BLADE_CD0
+    fp = cl * uT
+    fp += cd * uP
+    fp *= U  # eq. (2): dF_p / (1/2 rho c (Omega R)^2)
     cosb = np.cos(beta_k)
     k = SIGMA / (2.0 * grid.K)
     fp_w = fp @ grid.w  # (M, K) radial integral
@@ -159,8 +166,34 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
         "C_Ls": k * np.sum(fp_wr * s, axis=1),  # lift moment, sin psi side
         "C_Mc": k * np.sum(fp_wr * c, axis=1),  # lift moment, cos psi side
     }
+    if Bl is not None:
+        # h = d fp / d alpha, g = d fp / d u_P (with theta held)
+        dcl = A0 / (D * y4)
+        h = dcl * uT
+        h += (2.0 * P.BLADE_CD2) * alpha * uP
+        h *= U
+        g = fp * uP
+        g /= U2
+        g += U * cd
+        g += h * uT / U2
+        G0, G1, G2 = g @ grid.w, g @ grid.wr, g @ (grid.wr * grid.r)
+        H0, H1 = h @ grid.w, h @ grid.wr
+        dC = np.empty((lam.shape[0], 3, 3))
+        for j in range(3):
+            db = Bl[:, 0, j:j + 1] * c + Bl[:, 1, j:j + 1] * s  # d beta_k / d lambda_j
+            ddb = -Bl[:, 0, j:j + 1] * s + Bl[:, 1, j:j + 1] * c
+            dA = db * inpl - (1.0 if j == 0 else 0.0)
+            dB = -ddb - (c if j == 1 else (s if j == 2 else 0.0))
+            dth = -KP * db
+            dC[:, 0, j] = k * np.sum(cosb * (G0 * dA + G1 * dB + H0 * dth), axis=1)
+            m1 = G1 * dA + G2 * dB + H1 * dth
+            dC[:, 1, j] = k * np.sum(s * m1, axis=1)
+            dC[:, 2, j] = k * np.sum(c * m1, axis=1)
+        out["dC"] = dC
     if final:
-        ft = U * (cd * uT - cl * uP)  # eq. (2): dF_t
+        ft = cd * uT
+        ft -= cl * uP
+        ft *= U  # eq. (2): dF_t
         ft_w = ft @ grid.w
         sinb = np.sin(beta_k)
         out["C_H"] = k * np.sum(ft_w * s - fp_w * sinb * c, axis=1)  # eq. (1) H (aft +)
@@ -169,7 +202,7 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     return out
 
 
-def _pitt_peters_targets(st, lam0, bet):
+def _pitt_peters_targets(st, lam0, CT, CLs, CMc):
     """Eqs. (4)-(5): quasi-steady Pitt-Peters inflow from C_T and the hub lift moments.
 
     The moment harmonics are rotated into the hub-wind frame (wake skew along the
@@ -190,7 +223,6 @@ def _pitt_peters_targets(st, lam0, bet):
     with np.errstate(invalid="ignore", divide="ignore"):
         cz = np.where(mu > 0, mx / np.where(mu > 0, mu, 1.0), 1.0)
         sz = np.where(mu > 0, my / np.where(mu > 0, mu, 1.0), 0.0)
-    CT, CLs, CMc = bet["C_T"], bet["C_Ls"], bet["C_Mc"]
     CMc_w = CMc * cz - CLs * sz
     CLs_w = CMc * sz + CLs * cz
     l0 = 0.5 * CT / VT + _K15PI64 * tau * CMc_w / V
@@ -198,10 +230,7 @@ def _pitt_peters_targets(st, lam0, bet):
     l1c_w = _K15PI64 * tau * CT / VT + 4.0 * sa / (1.0 + sa) * CMc_w / V
     l1c = l1c_w * cz + l1s_w * sz
     l1s = -l1c_w * sz + l1s_w * cz
-    # approximate d(l0 target)/d lambda0 for the Newton step on lambda0 (linear BET slope)
-    dCT = -0.25 * SIGMA * A0 * (P.TIP_LOSS**2 - P.ROOT_CUTOUT**2)
-    dl0 = 0.5 * dCT / VT - 0.5 * CT * lam_t / VT**3
-    return np.stack([l0, l1c, l1s], axis=1), dl0
+    return np.stack([l0, l1c, l1s], axis=1)
 
 
 def _initial_lambda0(st):
@@ -240,20 +269,33 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     active = np.arange(M)
-    relax = 1.0
+    eye = np.eye(3)[None]
+    eps = 1e-7
     for it in range(max_iter):
         if active.size == 0:
             break
         sub = {k: v[active] for k, v in st.items()}
         la = lam[active]
-        beta = beta_base[active] + np.einsum("mij,mj->mi", Bl[active], la)
-        bet = blade_element_pass(sub, la, beta, False, grid)
-        target, dl0 = _pitt_peters_targets(sub, la[:, 0], bet)
-        new = la + relax * (target - la)
-        J = 1.0 - dl0
-        new[:, 0] = la[:, 0] - (la[:, 0] - target[:, 0]) / J
-        change = np.max(np.abs(new - la), axis=1)
-        finite = np.isfinite(change)
+        Bs = Bl[active]
+        beta = beta_base[active] + np.einsum("mij,mj->mi", Bs, la)
+        bet = blade_element_pass(sub, la, beta, False, grid, Bl=Bs)
+        CT, CLs, CMc = bet["C_T"], bet["C_Ls"], bet["C_Mc"]
+        target = _pitt_peters_targets(sub, la[:, 0], CT, CLs, CMc)
+        # Newton on R(lambda) = lambda - L_nl(lambda) C(lambda): the C-part of the Jacobian
+        # is exact (dC from the blade pass, linear in the targets), the lambda0-dependence
+        # of L_nl (V_T, V, wake angle) by a forward difference of the targets
+        dC = bet["dC"]
+        Jt = np.empty((la.shape[0], 3, 3))
+        for j in range(3):
+            Cp = [CT + eps * dC[:, 0, j], CLs + eps * dC[:, 1, j], CMc + eps * dC[:, 2, j]]
+            l0p = la[:, 0] + (eps if j == 0 else 0.0)
+            Jt[:, :, j] = (_pitt_peters_targets(sub, l0p, *Cp) - target) / eps
+        R = la - target
+        step = np.linalg.solve(eye - Jt, R[:, :, None])[:, :, 0]
+        step = np.clip(step, -0.05, 0.05)
+        new = la - step
+        change = np.max(np.abs(step), axis=1)
+        finite = np.isfinite(change) & (np.abs(new[:, 0]) < 1.0)
         lam[active] = np.where(finite[:, None], new, la)
         iters[active] = it + 1
         done = finite & (change < tol)

@@ -1,0 +1,77 @@
+"""Benchmark: a full peaks20 DPSORK run and the fitness evaluation rate.
+
+Prints, in one process:
+* the wall time of a full peaks20 optimization (20 particles x 200 generations, Table 1),
+  the issue's target being under 5 s on a 2-core machine;
+* fitness evaluations per second of the suite's batched newrb-style training +
+  separable grid prediction, beside scipy.interpolate.RBFInterpolator (Gaussian kernel,
+  same width, one fit-and-predict per particle on the same validation grid) as the
+  baseline, and their ratio. The baseline is exact interpolation (no neuron selection),
+  so it is the cheaper algorithm; the ratio measures the batched implementation.
+
+    python bench/bench_optimize.py [--repeats 3] [--json]
+"""
+import argparse
+import json
+import time
+
+import numpy as np
+from scipy.interpolate import RBFInterpolator
+
+from tilt_optimizer.cases import get_case
+from tilt_optimizer.dpsork import dpsork
+from tilt_optimizer.pattern import PatternProblem
+from tilt_surrogate.rbf import spread_to_width
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args()
+    case = get_case("peaks20")
+    prob = PatternProblem(case.plant(), case.n_samples, case.grid_shape)
+
+    runs = []
+    for r in range(args.repeats):
+        t0 = time.perf_counter()
+        res = dpsork(prob, prob.particle_bounds, n_particles=20, max_generations=200, seed=r)
+        runs.append(time.perf_counter() - t0)
+    full_run_s = float(np.median(runs))
+
+    rng = np.random.default_rng(0)
+    gens = 20
+    particles = [prob.random_patterns(20, rng) for _ in range(gens)]
+    t0 = time.perf_counter()
+    for X in particles:
+        prob.fitness(X)
+    ours = gens * 20 / (time.perf_counter() - t0)
+
+    eps = 1.0 / spread_to_width(prob.network.spread) / np.sqrt(2.0)  # exp(-(eps r)^2) = eq. (16)
+    Zgrid = (prob.grid - prob.lower) / prob.span
+    t0 = time.perf_counter()
+    n_base = 0
+    for X in particles[:5]:
+        pats = prob.patterns(X)
+        Y = prob.plant.evaluate(pats.reshape(-1, 2)).reshape(20, -1, 1)
+        for p in range(20):
+            Z = (pats[p] - prob.lower) / prob.span
+            interp = RBFInterpolator(Z, Y[p], kernel="gaussian", epsilon=eps, degree=0)
+            pred = interp(Zgrid)
+            np.mean((pred - prob.grid_truth) ** 2)
+            n_base += 1
+    base = n_base / (time.perf_counter() - t0)
+
+    out = {"full_peaks20_run_s": full_run_s, "full_run_target_s": 5.0, "final_mse_last_run": float(res.fun),
+           "fitness_per_s": ours, "baseline_rbfinterpolator_fitness_per_s": base, "speedup": ours / base}
+    if args.json:
+        print(json.dumps(out))
+    else:
+        print(f"full peaks20 run (20 x 200, median of {args.repeats}): {full_run_s:.2f} s  (target < 5 s)")
+        print(f"fitness evaluations/s, suite (batched OLS + separable grid): {ours:8.0f}")
+        print(f"fitness evaluations/s, scipy RBFInterpolator per particle:   {base:8.0f}")
+        print(f"ratio suite / baseline: {ours / base:.1f}x")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""``tiltrotor trim`` and ``tiltrotor field``: the XV-15 model from the command line.
+
+The ``tiltrotor`` entry point (tilt_optimizer.cli) calls :func:`register` to add these
+subcommands; ``python -m tilt_model.cli trim ...`` runs them standalone through
+:func:`main`.  Results go to stdout, progress to stderr; a bad argument prints one line to
+stderr and exits with code 2; a trim that does not exist exits with code 1 (its report is
+still printed).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+EXIT_OK, EXIT_NO_TRIM, EXIT_USAGE = 0, 1, 2
+
+
+class CliError(Exception):
+    pass
+
+
+def _err(msg: str) -> int:
+    print(f"tiltrotor: error: {msg}", file=sys.stderr)
+    return EXIT_USAGE
+
+
+def _check_trim_args(nac, V):
+    if not math.isfinite(nac) or not 0.0 <= nac <= 90.0:
+        raise CliError(f"--nacelle-deg must be within 0..90 deg (0 helicopter, 90 airplane), got {nac}")
+    if not math.isfinite(V) or not 0.0 <= V <= 140.0:
+        raise CliError(f"--airspeed-mps must be within 0..140 m/s, got {V}")
+
+
+def cmd_trim(args) -> int:
+    from .xv15 import trim
+    try:
+        _check_trim_args(args.nacelle_deg, args.airspeed_mps)
+        print(f"trimming: level flight {args.airspeed_mps:g} m/s, nacelle {args.nacelle_deg:g} deg",
+              file=sys.stderr)
+        res = trim(args.airspeed_mps, args.nacelle_deg, elevator_gearing=args.elevator_gearing)
+    except (CliError, ValueError) as exc:
+        return _err(str(exc))
+    if args.json:
+        print(json.dumps(res.to_dict(), indent=2))
+    else:
+        print(res.message)
+        print("controls (deg): " + ", ".join(f"{k}={v:.4f}" for k, v in res.controls.items()))
+        print(f"attitude: theta={res.attitude['theta_deg']:.4f} deg, phi={res.attitude['phi_deg']:.4f} deg")
+        print("state: " + ", ".join(f"{k}={v:.6g}" for k, v in res.state.items()))
+        d = res.diagnostics
+        print(f"rotor thrust {d['thrust_total_N'] / 1e3:.2f} kN (weight {d['weight_N'] / 1e3:.2f} kN), "
+              f"C_T/sigma {d['CT_over_sigma']:.4f}, power {d['power_total_kW']:.0f} kW, "
+              f"wing alpha {d['alpha_wing_deg']:.2f} deg")
+    if not res.converged:
+        print(f"tiltrotor: {res.message}", file=sys.stderr)
+        return EXIT_NO_TRIM
+    return EXIT_OK
+
+
+def _grid_inputs(plant, base, xname, xs, yname, ys):
+    names = plant.input_names
+    X, Y = np.meshgrid(xs, ys, indexing="xy")
+    pts = np.broadcast_to(base, (X.size, base.size)).copy()
+    for name, vals in ((xname, X.ravel()), (yname, Y.ravel())):
+        if name == "airspeed":  # scale the body velocity of the trim point (alpha, beta held)
+            vb = base[6:9]
+            speed = float(np.linalg.norm(vb))
+            direction = vb / speed if speed > 0 else np.array([1.0, 0.0, 0.0])
+            pts[:, 6:9] = vals[:, None] * direction[None, :]
+        else:
+            pts[:, names.index(name)] = vals
+    return X, Y, pts
+
+
+def cmd_field(args) -> int:
+    from .plant import PlantError
+    from .xv15 import XV15Plant, trim
+    plant = XV15Plant()
+    names = plant.input_names
+    try:
+        _check_trim_args(args.nacelle_deg, args.airspeed_mps)
+        for n in (args.x, args.y):
+            if n != "airspeed" and n not in names:
+                raise CliError(f"unknown input {n!r}; inputs are airspeed, {', '.join(names)}")
+        if args.x == args.y:
+            raise CliError("--x and --y must be different inputs")
+        if args.output not in plant.output_names:
+            raise CliError(f"unknown output {args.output!r}; outputs are {', '.join(plant.output_names)}")
+        if args.nx < 2 or args.ny < 2:
+            raise CliError("--nx and --ny must be at least 2")
+        for lo, hi, n in ((*args.x_range, args.x), (*args.y_range, args.y)):
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise CliError(f"range of {n} must be two finite numbers LO < HI, got {lo} {hi}")
+        print(f"trimming at {args.airspeed_mps:g} m/s, nacelle {args.nacelle_deg:g} deg", file=sys.stderr)
+        tr = trim(args.airspeed_mps, args.nacelle_deg)
+        if not tr.converged:
+            raise CliError(f"cannot hold the other inputs at a trim point: {tr.message}")
+        xs = np.linspace(args.x_range[0], args.x_range[1], args.nx)
+        ys = np.linspace(args.y_range[0], args.y_range[1], args.ny)
+        Xg, Yg, pts = _grid_inputs(plant, tr.inputs, args.x, xs, args.y, ys)
+        print(f"evaluating {pts.shape[0]} points", file=sys.stderr)
+        res = plant.evaluate_batch(pts)
+    except CliError as exc:
+        return _err(str(exc))
+    except PlantError as exc:
+        return _err(str(exc))
+    k = plant.output_names.index(args.output)
+    Z = res.outputs[:, k].reshape(Xg.shape)
+    nbad = int((~res.ok).sum())
+    if nbad:
+        print(f"tiltrotor: {nbad} point(s) did not converge (NaN in the CSV)", file=sys.stderr)
+    try:
+        with open(args.csv, "w") as fh:
+            fh.write(f"{args.x},{args.y},{args.output},ok\n")
+            for xv, yv, zv, okv in zip(Xg.ravel(), Yg.ravel(), Z.ravel(), res.ok):
+                fh.write(f"{xv:.10g},{yv:.10g},{zv:.10g},{int(okv)}\n")
+        if args.png:
+            import matplotlib
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+            fig = plt.figure(figsize=(7.5, 5.5))
+            ax = fig.add_subplot(projection="3d")
+            surf = ax.plot_surface(Xg, Yg, Z, cmap="jet", linewidth=0, antialiased=True)
+            fig.colorbar(surf, ax=ax, shrink=0.6, label=args.output)
+            ax.set_xlabel(args.x)
+            ax.set_ylabel(args.y)
+            ax.set_zlabel(args.output)
+            ax.set_title(f"XV-15 {args.output} field, nacelle {args.nacelle_deg:g} deg "
+                         f"(rest at trim {args.airspeed_mps:g} m/s)")
+            fig.tight_layout()
+            fig.savefig(args.png, dpi=110)
+            plt.close(fig)
+    except OSError as exc:
+        return _err(f"cannot write output: {exc}")
+    summary = {"csv": args.csv, "png": args.png or None, "points": int(Z.size), "failed": nbad,
+               "output": args.output, "min": float(np.nanmin(Z)), "max": float(np.nanmax(Z)),
+               "trim": tr.to_dict()["controls"]}
+    print(json.dumps(summary))
+    return EXIT_OK
+
+
+def register(subparsers) -> None:
+    """Add ``trim`` and ``field`` to an argparse subparsers object."""
+    p = subparsers.add_parser("trim", help="trim the XV-15 for level flight",
+                              description="Trim the XV-15 model for level flight.")
+    p.add_argument("--nacelle-deg", type=float, required=True, help="nacelle angle, 0 helicopter .. 90 airplane")
+    p.add_argument("--airspeed-mps", type=float, required=True, help="airspeed, m/s")
+    p.add_argument("--elevator-gearing", type=float, default=None,
+                   help="elevator deg per deg of longitudinal cyclic in trim (default 25/15)")
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(func=_trim_entry)
+
+    f = subparsers.add_parser("field", help="sample an output of the XV-15 model over two inputs",
+                              description="Sample a model output over two inputs, the rest at a trim point "
+                                          "(like the paper's Figure 18); writes CSV and PNG.")
+    f.add_argument("--nacelle-deg", type=float, default=30.0)
+    f.add_argument("--airspeed-mps", type=float, default=60.0, help="trim airspeed the other inputs are held at")
+    f.add_argument("--x", default="u", help="first input (or 'airspeed'), default u")
+    f.add_argument("--x-range", type=float, nargs=2, default=(37.9, 79.6), metavar=("LO", "HI"))
+    f.add_argument("--y", default="delta_lon", help="second input, default delta_lon")
+    f.add_argument("--y-range", type=float, nargs=2, default=(-15.0, 15.0), metavar=("LO", "HI"))
+    f.add_argument("--nx", type=int, default=42)
+    f.add_argument("--ny", type=int, default=31)
+    f.add_argument("--output", default="q_dot")
+    f.add_argument("--csv", default="field.csv")
+    f.add_argument("--png", default="field.png", help="PNG path ('' for none)")
+    f.set_defaults(func=cmd_field)
+
+
+def _trim_entry(args) -> int:
+    if args.elevator_gearing is None:
+        from .xv15 import params
+        args.elevator_gearing = params.ELEVATOR_GEARING
+    return cmd_trim(args)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one clear line, exit code 2
+        print(f"{self.prog}: error: {message}", file=sys.stderr)
+        raise SystemExit(EXIT_USAGE)
+
+
+def main(argv=None) -> int:
+    parser = _Parser(prog="tiltrotor", description="XV-15 tiltrotor model: trim and field")
+    sub = parser.add_subparsers(dest="command", parser_class=_Parser)
+    register(sub)
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_usage(sys.stderr)
+        return EXIT_USAGE
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,223 @@
+"""Trim: level flight at a given airspeed and nacelle angle, x-dot = 0 for the six
+force/moment equations, solved with scipy.optimize.least_squares.
+
+Unknowns: delta_col, delta_lon, theta (longitudinal) and delta_dcol, delta_lat,
+delta_dlon (lateral-directional), with p = q = r = 0, phi = 0, psi = 0, v = 0 (zero
+sideslip), u = V cos(theta), w = V sin(theta) (level flight path) and the redundant
+fixed-wing controls (aileron, rudder) held at given values (0 by default).  The elevator
+follows the longitudinal cyclic through the pilot's stick, as on the XV-15 where the
+longitudinal stick drives both at every nacelle angle:
+    delta_ele = delta_ele_deg + ELEVATOR_GEARING * delta_lon
+with the gearing from the paper's full throws (elevator +-25 deg for cyclic +-15 deg,
+params.ELEVATOR_GEARING); ``elevator_gearing=0`` trims on the cyclic alone.
+Residual: [u_dot, v_dot, w_dot] (m/s^2) and [p_dot, q_dot, r_dot] (rad/s^2); a trim
+counts as converged when the largest of the six is below 1e-6 in those units.  The
+Jacobian is a central finite difference computed as one batched model call.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from . import params as P
+from .model import CONTROL_NAMES, STATE_NAMES, XV15Plant, evaluate_full
+
+TRIM_TOL = 1e-6
+_UNKNOWNS = ("delta_col", "delta_lon", "theta", "delta_dcol", "delta_lat", "delta_dlon")
+_THETA_RANGE_DEG = (-30.0, 30.0)
+
+
+@dataclass
+class TrimResult:
+    converged: bool
+    residual: float  # largest |acceleration| of the six equations (m/s^2, rad/s^2)
+    controls: dict  # deg
+    attitude: dict  # rad and deg
+    state: dict  # the nine states
+    inputs: np.ndarray  # full 18-vector in the plant's input order
+    message: str
+    airspeed_mps: float = 0.0
+    nacelle_deg: float = 0.0
+    diagnostics: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return {
+            "converged": bool(self.converged), "residual": float(self.residual),
+            "airspeed_mps": self.airspeed_mps, "nacelle_deg": self.nacelle_deg,
+            "controls": self.controls, "attitude": self.attitude, "state": self.state,
+            "inputs": [float(v) for v in self.inputs], "message": self.message,
+            "diagnostics": self.diagnostics,
+        }
+
+
+def _assemble(z, airspeed_mps, nacelle_deg, fixed):
+    """(n, 6) unknowns -> (n, 18) plant inputs."""
+    z = np.atleast_2d(z)
+    n = z.shape[0]
+    X = np.zeros((n, 18))
+    th = np.radians(z[:, 2])
+    X[:, 4] = th
+    X[:, 6] = airspeed_mps * np.cos(th)
+    X[:, 8] = airspeed_mps * np.sin(th)
+    X[:, 9] = z[:, 0]
+    X[:, 10] = z[:, 3]
+    X[:, 11] = z[:, 4]
+    X[:, 12] = z[:, 1]
+    X[:, 13] = z[:, 5]
+    X[:, 14] = fixed.get("delta_ail", 0.0)
+    X[:, 15] = fixed.get("delta_ele", 0.0) + fixed.get("gearing", 0.0) * z[:, 1]
+    X[:, 16] = fixed.get("delta_rud", 0.0)
+    X[:, 17] = nacelle_deg
+    return X
+
+
+def _residuals(xdot):
+    # order [u_dot, v_dot, w_dot, p_dot, q_dot, r_dot]
+    return xdot[:, [6, 7, 8, 0, 1, 2]]
+
+
+def _bounds():
+    b = dict(zip(CONTROL_NAMES, [XV15Plant.inputs[9 + i] for i in range(9)]))
+    lo = [b["delta_col"].lower, b["delta_lon"].lower, _THETA_RANGE_DEG[0], b["delta_dcol"].lower,
+          b["delta_lat"].lower, b["delta_dlon"].lower]
+    hi = [b["delta_col"].upper, b["delta_lon"].upper, _THETA_RANGE_DEG[1], b["delta_dcol"].upper,
+          b["delta_lat"].upper, b["delta_dlon"].upper]
+    return np.array(lo), np.array(hi)
+
+
+def _default_guess(airspeed_mps, nacelle_deg):
+    s = math.sin(math.radians(nacelle_deg))
+    return np.array([12.0 + 0.25 * airspeed_mps * s, 0.0, 2.0, 0.0, 0.0, 0.0])
+
+
+def trim(airspeed_mps: float, nacelle_deg: float, *, guess=None, delta_ail_deg: float = 0.0,
+         delta_ele_deg: float = 0.0, delta_rud_deg: float = 0.0,
+         elevator_gearing: float = P.ELEVATOR_GEARING, tol: float = TRIM_TOL,
+         max_nfev: int = 60) -> TrimResult:
+    """Trim for level flight at ``airspeed_mps`` and nacelle angle ``nacelle_deg``."""
+    V = float(airspeed_mps)
+    nac = float(nacelle_deg)
+    if not (math.isfinite(V) and math.isfinite(nac)):
+        raise ValueError(f"trim needs finite airspeed and nacelle angle, got {V}, {nac}")
+    if not 0.0 <= nac <= 90.0:
+        raise ValueError(f"nacelle angle {nac} deg is outside 0..90 deg")
+    if not 0.0 <= V <= 140.0:
+        raise ValueError(f"airspeed {V} m/s is outside 0..140 m/s")
+    fixed = {"delta_ail": delta_ail_deg, "delta_ele": delta_ele_deg, "delta_rud": delta_rud_deg,
+             "gearing": float(elevator_gearing)}
+    lo, hi = _bounds()
+    h = np.array([1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5])
+    failed = {"bad": False}
+
+    def fun_and_jac(z):
+        Z = np.vstack([z, z + np.diag(h), z - np.diag(h)])
+        Z = np.clip(Z, lo, hi)
+        xdot, ok, _ = evaluate_full(_assemble(Z, V, nac, fixed))
+        if not ok.all():
+            failed["bad"] = True
+        R = _residuals(xdot)
+        J = (R[1:7] - R[7:13]).T / (Z[1:7] - Z[7:13]).diagonal()[None, :]
+        return R[0], J
+
+    cache = {}
+
+    def fun(z):
+        key = z.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = fun_and_jac(z)
+        r = cache[key][0]
+        return np.where(np.isfinite(r), r, 1e3)
+
+    def jac(z):
+        key = z.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = fun_and_jac(z)
+        Jm = cache[key][1]
+        return np.where(np.isfinite(Jm), Jm, 0.0)
+
+    starts = [np.asarray(guess, float)] if guess is not None else []
+    g0 = _default_guess(V, nac)
+    starts += [g0, g0 + np.array([8.0, 0, 3.0, 0, 0, 0]), g0 + np.array([-6.0, 0, -2.0, 0, 0, 0]),
+               np.array([25.0, 0.0, 0.0, 0, 0, 0])]
+    best = None
+    for z0 in starts:
+        z0 = np.clip(z0, lo + 1e-9, hi - 1e-9)
+        try:
+            sol = least_squares(fun, z0, jac=jac, bounds=(lo, hi), method="trf", x_scale=1.0,
+                                xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_nfev)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        res = float(np.max(np.abs(sol.fun)))
+        if best is None or res < best[1]:
+            best = (sol.x, res)
+        if res < tol:
+            break
+    z, res = best if best is not None else (starts[0], math.inf)
+    return _make_result(z, res, V, nac, fixed, tol, lo, hi)
+
+
+def _make_result(z, res, V, nac, fixed, tol, lo, hi):
+    X = _assemble(z, V, nac, fixed)
+    xdot, ok, det = evaluate_full(X)
+    res = float(np.max(np.abs(_residuals(xdot)))) if ok.all() else math.inf
+    converged = bool(ok.all() and res < tol)
+    x = X[0]
+    controls = {n: float(x[9 + i]) for i, n in enumerate(CONTROL_NAMES)}
+    attitude = {"phi_rad": float(x[3]), "theta_rad": float(x[4]), "psi_rad": float(x[5]),
+                "phi_deg": math.degrees(x[3]), "theta_deg": math.degrees(x[4]),
+                "psi_deg": math.degrees(x[5])}
+    state = {n: float(x[i]) for i, n in enumerate(STATE_NAMES)}
+    if converged:
+        msg = f"trimmed: level flight at {V:g} m/s, nacelle {nac:g} deg (residual {res:.2e})"
+    else:
+        at_limit = [n for n, zi, l, u in zip(_UNKNOWNS, z, lo, hi)
+                    if abs(zi - l) < 1e-6 or abs(zi - u) < 1e-6]
+        why = f"; {', '.join(at_limit)} at the limit of its range" if at_limit else ""
+        if not ok.all():
+            why += "; the rotor inflow did not converge at the best point"
+        msg = (f"no trim at {V:g} m/s, nacelle {nac:g} deg: smallest residual {res:.3g} "
+               f"(needs < {tol:g}){why}")
+    T_total = float(det["thrust_R_N"][0] + det["thrust_L_N"][0])
+    ro = det["rotor"]
+    diag = {
+        "thrust_total_N": T_total, "weight_N": P.MASS_KG * P.G_MPS2,
+        "CT_over_sigma": float(0.5 * (ro["C_T"][0] + ro["C_T"][1]) / P.SOLIDITY),
+        "power_total_kW": float((ro["C_Q"][0] + ro["C_Q"][1]) * P.RHO_KGM3 * np.pi * P.RADIUS_M**2
+                                * (P.OMEGA_RADPS * P.RADIUS_M) ** 2 * P.RADIUS_M * P.OMEGA_RADPS / 1e3),
+        "alpha_wing_deg": float(np.degrees(det["alpha_wing_rad"][0])),
+        "wing_stalled": bool(abs(det["alpha_wing_rad"][0]) > P.WING_ALPHA_STALL_RAD),
+        "accelerations": {n: float(v) for n, v in zip(
+            ("u_dot", "v_dot", "w_dot", "p_dot", "q_dot", "r_dot"), _residuals(xdot)[0])},
+    }
+    return TrimResult(converged, res, controls, attitude, state, x.copy(), msg, V, nac, diag)
+
+
+def trim_sweep(nacelle_deg: float, airspeeds_mps, **opts) -> list[TrimResult]:
+    """Trims along airspeed with continuation (each trim starts from the previous one)."""
+    out = []
+    guess = None
+    for V in airspeeds_mps:
+        r = trim(float(V), nacelle_deg, guess=guess, **opts)
+        out.append(r)
+        if r.converged:
+            x = r.inputs
+            guess = np.array([x[9], x[12], math.degrees(x[4]), x[10], x[11], x[13]])
+    return out
+
+
+def corridor(nacelle_deg: float, v_lo: float = 0.0, v_hi: float = 140.0, step: float = 2.5,
+             require_unstalled_wing: bool = True) -> dict:
+    """Lowest and highest airspeed that trims (and, by default, with the wing unstalled,
+    the paper's lower-boundary criterion).  No power limit is modelled (as in the paper)."""
+    speeds = np.arange(v_lo, v_hi + 1e-9, step)
+    res = trim_sweep(nacelle_deg, speeds)
+    good = [r.airspeed_mps for r in res if r.converged
+            and (not require_unstalled_wing or not r.diagnostics["wing_stalled"])]
+    return {"nacelle_deg": nacelle_deg, "min_airspeed_mps": min(good) if good else None,
+            "max_airspeed_mps": max(good) if good else None, "step_mps": step,
+            "trims": res}

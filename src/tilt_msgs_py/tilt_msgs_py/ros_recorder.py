@@ -1,0 +1,121 @@
+"""The ROS-path run recorder: a small rclpy node that subscribes to the suite's topics and
+writes the same MCAP record as the embedded path (same topics, types and ros2msg schemas,
+through :class:`tilt_msgs_py.record.RecordWriter`), so ``tiltrotor bag`` reads either.
+
+    python -m tilt_msgs_py.ros_recorder OUT.mcap [--topics model_batches optimizer_progress ...]
+
+Subscribed (relative names, so a namespace applies): ``run_config`` (RunConfig),
+``model_batches`` (ModelBatch), ``optimizer_progress`` (OptimizerProgress), ``network``
+(NetworkDescription, transient-local), ``run_result`` (RunResult). Each is written on the
+record topic ``/<name>``. The chunk is flushed after every ``optimizer_progress`` message
+and at least once a second, so a killed recorder leaves a readable file. This is the only
+module of tilt_msgs_py that imports rclpy.
+
+Where ``ros2 bag`` exists, ``ros2 bag record -s mcap /run_config /model_batches
+/optimizer_progress /network /run_result`` gives a file :func:`tilt_msgs_py.record.read_run`
+reads as well (it has no /optimizer_state, so it cannot be resumed from).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from .record import RecordWriter, msg_to_dict
+
+__all__ = ["RecorderNode", "SUBSCRIBED", "main"]
+
+
+def _types():
+    from tilt_interfaces.msg import ModelBatch, NetworkDescription, OptimizerProgress, RunConfig, RunResult
+
+    return {
+        "run_config": (RunConfig, "tilt_interfaces/msg/RunConfig"),
+        "model_batches": (ModelBatch, "tilt_interfaces/msg/ModelBatch"),
+        "optimizer_progress": (OptimizerProgress, "tilt_interfaces/msg/OptimizerProgress"),
+        "network": (NetworkDescription, "tilt_interfaces/msg/NetworkDescription"),
+        "run_result": (RunResult, "tilt_interfaces/msg/RunResult"),
+    }
+
+
+SUBSCRIBED = ("run_config", "model_batches", "optimizer_progress", "network", "run_result")
+
+
+class RecorderNode(Node):
+    """Subscribes to the suite's topics and writes every message to ``path`` (MCAP)."""
+
+    def __init__(self, path, *, topics=SUBSCRIBED, node_name: str = "tilt_recorder", context=None,
+                 flush_period_s: float = 1.0):
+        super().__init__(node_name, context=context)
+        self.path = Path(path)
+        self.writer = RecordWriter(self.path)
+        self.counts = {t: 0 for t in topics}
+        self._dirty = False
+        types = _types()
+        reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                             durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self._subs = []
+        for t in topics:
+            if t not in types:
+                raise ValueError(f"unknown suite topic {t!r}; known: {', '.join(types)}")
+            cls, tname = types[t]
+            qos = latched if t in ("network", "run_config") else reliable
+            self._subs.append(self.create_subscription(cls, t, self._callback(t, tname), qos))
+        self._timer = self.create_timer(flush_period_s, self._periodic_flush)
+
+    def _callback(self, topic: str, type_name: str):
+        record_topic = "/" + topic
+
+        def on_msg(msg):
+            self.writer.write(record_topic, msg_to_dict(msg), time.time_ns(), type_name=type_name)
+            self.counts[topic] += 1
+            self._dirty = True
+            if topic in ("optimizer_progress", "run_result", "run_config"):
+                self.flush()
+
+        return on_msg
+
+    def _periodic_flush(self):
+        if self._dirty:
+            self.flush()
+
+    def flush(self):
+        self.writer.flush()
+        self._dirty = False
+
+    def close(self):
+        """Finish the file (summary, footer). Call before destroying the node."""
+        self.writer.close()
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    p = argparse.ArgumentParser(prog="tilt_recorder", description=__doc__.split("\n\n")[0])
+    p.add_argument("out", help="MCAP file to write (refused if it exists)")
+    p.add_argument("--topics", nargs="+", default=list(SUBSCRIBED))
+    args = p.parse_args(argv)
+    if Path(args.out).exists():
+        sys.stderr.write(f"tilt_recorder: error: {args.out} exists; not writing over it\n")
+        return 2
+    rclpy.init()
+    node = RecorderNode(args.out, topics=args.topics)
+    try:
+        rclpy.spin(node)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        node.close()
+        node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

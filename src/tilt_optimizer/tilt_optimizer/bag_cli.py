@@ -1,0 +1,419 @@
+"""``tiltrotor bag info|compare|replay``: the MCAP run records (tilt_msgs_py.record).
+
+    tiltrotor bag info FILE [--json]
+    tiltrotor bag compare A B [--png PATH] [--json]
+    tiltrotor bag replay FILE [--network NET] [--json]
+
+FILE may be a run folder (its run.mcap is used). Records are only read, never written.
+Warnings (a record cut short, an unknown schema) go to stderr; errors print one line and
+exit with status 2.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+EXIT_ERROR = 2
+
+__all__ = ["register", "info", "compare", "replay"]
+
+
+# ----------------------------------------------------------------------------- helpers
+def _path(p) -> Path:
+    p = Path(p)
+    return p / "run.mcap" if p.is_dir() else p
+
+
+def _read(path):
+    from tilt_msgs_py.record import RecordWarning, read_run
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RecordWarning)
+        rec = read_run(_path(path))
+    for w in caught:
+        if issubclass(w.category, RecordWarning):
+            sys.stderr.write(f"tiltrotor bag: warning: {w.message}\n")
+    return rec
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        v = float(obj)
+        return v if math.isfinite(v) else str(v)
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def _case_name(cfg: dict | None):
+    if not cfg:
+        return None
+    c = cfg.get("case")
+    return c.get("name") if isinstance(c, dict) else c
+
+
+def _results(rec) -> dict:
+    res = rec.result or {}
+    out = {}
+    opt = res.get("optimized") or {}
+    if opt:
+        out["optimized_mse"] = opt.get("mse")
+        out["optimized_test_mse"] = opt.get("test_mse")
+    for name, b in (res.get("baselines") or {}).items():
+        if "mse_mean" in b:
+            out[f"{name}_mse_mean"] = b.get("mse_mean")
+            out[f"{name}_mse_median"] = b.get("mse_median")
+        elif "mse" in b:
+            out[f"{name}_mse"] = b.get("mse")
+    if "ratio_random_mean_to_optimized" in res:
+        out["ratio_random_mean_to_optimized"] = res["ratio_random_mean_to_optimized"]
+    tr = res.get("time_response")
+    if tr:
+        out["time_response_rms_error"] = tr.get("rms_error")
+    if not rec.result and rec.progress:
+        out["last_elite_mse"] = float(rec.elite_mse[-1])
+    return out
+
+
+def _config_view(cfg: dict | None) -> dict:
+    if not cfg:
+        return {}
+    net = cfg.get("network") or {}
+    return {
+        "case": _case_name(cfg),
+        "seed": cfg.get("seed"),
+        "samples": cfg.get("samples"),
+        "particles": cfg.get("particles"),
+        "generations": cfg.get("generations"),
+        "rk4_step": cfg.get("rk4_step"),
+        "random_draws": cfg.get("random_draws"),
+        "spread": net.get("spread"),
+        "max_neurons": net.get("max_neurons"),
+        "validation_grid_points": cfg.get("validation_grid_points"),
+        "software": cfg.get("software"),
+        "resumed": cfg.get("resumed"),
+    }
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.6g}"
+    if isinstance(v, dict):
+        return ", ".join(f"{k} {_fmt(x)}" for k, x in v.items())
+    return str(v)
+
+
+# ----------------------------------------------------------------------------- info
+def info(path) -> dict:
+    rec = _read(path)
+    return {
+        "file": str(_path(path)),
+        "complete": rec.complete,
+        "record_version": rec.record_version,
+        "topics": rec.topics,
+        "messages": int(sum(t["count"] for t in rec.topics.values())),
+        "generations_recorded": rec.last_generation,
+        "resumable_generation": max(rec.states) if rec.states else 0,
+        "config": _config_view(rec.config),
+        "results": _results(rec),
+        "warnings": rec.warnings,
+    }
+
+
+def cmd_info(args) -> int:
+    out = info(args.file)
+    if args.json:
+        print(json.dumps(_jsonable(out)))
+        return 0
+    print(f"{out['file']}: run record v{out['record_version']}, "
+          f"{'complete' if out['complete'] else 'INCOMPLETE (cut short)'}, {out['messages']} messages")
+    print("topics:")
+    for t, d in out["topics"].items():
+        print(f"  {t:24s} {d['type']:42s} {d['count']:6d}")
+    print("configuration:")
+    for k, v in out["config"].items():
+        if v is not None:
+            print(f"  {k:24s} {_fmt(v)}")
+    planned = out["config"].get("generations")
+    print(f"generations recorded: {out['generations_recorded']}" + (f" of {planned}" if planned else "")
+          + f" (resumable from {out['resumable_generation']})")
+    if out["results"]:
+        print("results:")
+        for k, v in out["results"].items():
+            print(f"  {k:32s} {_fmt(v)}")
+    return 0
+
+
+# ----------------------------------------------------------------------------- compare
+def _err_map(rec):
+    v = rec.validation or {}
+    if "grid" not in v or "prediction" not in v:
+        return None
+    return v["grid"], np.sum((v["prediction"] - v["truth"]) ** 2, axis=1)
+
+
+def compare(a, b, png=None) -> dict:
+    ra, rb = _read(a), _read(b)
+    ca, cb = _config_view(ra.config), _config_view(rb.config)
+    keys = list(dict.fromkeys(list(ca) + list(cb)))
+    config = {k: {"a": ca.get(k), "b": cb.get(k), "same": ca.get(k) == cb.get(k)} for k in keys}
+    resa, resb = _results(ra), _results(rb)
+    rkeys = list(dict.fromkeys(list(resa) + list(resb)))
+    results = {k: {"a": resa.get(k), "b": resb.get(k)} for k in rkeys}
+    out = {
+        "a": str(_path(a)), "b": str(_path(b)),
+        "config": config,
+        "results": results,
+        "elite_mse": {"a": ra.elite_mse, "b": rb.elite_mse},
+        "mean_mse": {"a": ra.mean_mse, "b": rb.mean_mse},
+        "error_map": None,
+        "png": None,
+    }
+    ea, eb = _err_map(ra), _err_map(rb)
+    if ea is not None and eb is not None:
+        if ea[0].shape == eb[0].shape and np.array_equal(ea[0], eb[0]):
+            diff = ea[1] - eb[1]
+            out["error_map"] = {
+                "shared_grid": True, "points": int(diff.size),
+                "mse_a": float(ea[1].mean()), "mse_b": float(eb[1].mean()),
+                "mean_difference": float(diff.mean()), "max_abs_difference": float(np.max(np.abs(diff))),
+                "fraction_a_better": float(np.mean(diff < 0)),
+            }
+        else:
+            out["error_map"] = {"shared_grid": False}
+    if png is None:
+        png = Path.cwd() / f"compare_{_path(a).parent.name or _path(a).stem}_vs_{_path(b).parent.name or _path(b).stem}.png"
+    png = Path(png)
+    if png.resolve() in (_path(a).resolve(), _path(b).resolve()):
+        raise ValueError(f"--png {png} is one of the inputs; not writing over it")
+    _plot_compare(png, ra, rb, out, ea, eb)
+    out["png"] = str(png)
+    return out
+
+
+def _plot_compare(png: Path, ra, rb, out, ea, eb) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    shared = bool(out["error_map"] and out["error_map"].get("shared_grid"))
+    grid = ra.validation["grid"] if shared else None
+    two_d = shared and grid.shape[1] == 2
+    fig, axes = plt.subplots(1, 2 if two_d else 1, figsize=(11 if two_d else 6.5, 4.2), squeeze=False)
+    ax = axes[0, 0]
+    la = f"A: {_case_name(ra.config)} seed {(ra.config or {}).get('seed')}"
+    lb = f"B: {_case_name(rb.config)} seed {(rb.config or {}).get('seed')}"
+    for rec, lab, c in ((ra, la, "C0"), (rb, lb, "C1")):
+        if rec.progress:
+            ax.semilogy(rec.generations, rec.elite_mse, color=c, label=f"{lab} elite")
+            ax.semilogy(rec.generations, rec.mean_mse, color=c, ls=":", alpha=0.7, label=f"{lab} mean")
+    ax.set_xlabel("generation")
+    ax.set_ylabel("validation-grid MSE")
+    ax.set_title("elite MSE per generation")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    if two_d:
+        ax = axes[0, 1]
+        xs, ys = np.unique(grid[:, 0]), np.unique(grid[:, 1])
+        if xs.size * ys.size == grid.shape[0]:
+            D = (ea[1] - eb[1]).reshape(xs.size, ys.size)
+            lim = float(np.max(np.abs(D))) or 1.0
+            m = ax.pcolormesh(xs, ys, D.T, cmap="RdBu_r", vmin=-lim, vmax=lim, shading="auto")
+            fig.colorbar(m, ax=ax, label="squared error A - B")
+            names = (ra.validation.get("input_names") or ["x1", "x2"])
+            ax.set_xlabel(names[0])
+            ax.set_ylabel(names[1])
+            ax.set_title("error map difference (A - B)")
+    fig.tight_layout()
+    fig.savefig(png, dpi=110)
+    plt.close(fig)
+
+
+def cmd_compare(args) -> int:
+    out = compare(args.a, args.b, png=args.png)
+    if args.json:
+        print(json.dumps(_jsonable(out)))
+        return 0
+    print(f"A: {out['a']}\nB: {out['b']}")
+    print(f"{'configuration':26s} {'A':>24s} {'B':>24s}")
+    for k, v in out["config"].items():
+        if k == "software":
+            continue
+        mark = "" if v["same"] else "  *"
+        print(f"  {k:24s} {_fmt(v['a']):>24s} {_fmt(v['b']):>24s}{mark}")
+    print(f"{'results':26s} {'A':>24s} {'B':>24s}")
+    for k, v in out["results"].items():
+        if isinstance(v["a"], dict) or isinstance(v["b"], dict):
+            print(f"  {k}: A {_fmt(v['a'])} | B {_fmt(v['b'])}")
+        else:
+            print(f"  {k:24s} {_fmt(v['a']):>24s} {_fmt(v['b']):>24s}")
+    em = out["error_map"]
+    if em and em.get("shared_grid"):
+        print(f"error maps on the shared {em['points']}-point grid: mean A - B {em['mean_difference']:.4g}, "
+              f"max |A - B| {em['max_abs_difference']:.4g}, A better at {100 * em['fraction_a_better']:.0f} %")
+    elif em:
+        print("error maps: the runs have different validation grids; no difference map")
+    print(f"curves: {out['png']}")
+    return 0
+
+
+# ----------------------------------------------------------------------------- replay
+def replay(path, network=None) -> dict:
+    from tilt_surrogate.rbf import RBFNetwork
+
+    rec = _read(path)
+    if network is not None:
+        net = RBFNetwork.load(network)
+        source = str(network)
+    else:
+        if rec.network is None:
+            raise ValueError(f"{_path(path)} holds no /network message; give --network NET")
+        net = RBFNetwork.from_dict(rec.network, source=f"/network of {_path(path)}")
+        source = "recorded /network"
+    out = {"file": str(_path(path)), "network": source, "grid": None, "batches": None, "time_history": None}
+    recorded = (rec.result or {}).get("optimized", {}).get("mse")
+    v = rec.validation or {}
+    if "grid" in v:
+        _check_names(net, v.get("input_names"), v.get("output_names"))
+        pred = net.predict(v["grid"])
+        mse = float(np.mean(np.sum((pred - v["truth"]) ** 2, axis=1)))
+        g = {"points": int(v["grid"].shape[0]), "mse": mse}
+        if recorded is not None:
+            g["recorded_mse"] = float(recorded)
+            g["difference"] = mse - float(recorded)
+        if "prediction" in v:
+            g["max_abs_vs_recorded_prediction"] = float(np.max(np.abs(pred - v["prediction"])))
+        out["grid"] = g
+    if rec.batches:
+        lo, hi = net.bounds[:, 0], net.bounds[:, 1]
+        X = np.concatenate([b["inputs"] for b in rec.batches])
+        Y = np.concatenate([b["outputs"] for b in rec.batches])
+        ok = np.concatenate([b["ok"] for b in rec.batches])
+        tol = 1e-9 * np.maximum(1.0, np.abs(net.bounds))
+        inside = ok & np.all((X >= lo - tol[:, 0]) & (X <= hi + tol[:, 1]), axis=1)
+        if X.shape[1] == net.n_inputs and inside.any():
+            P = net.predict(np.clip(X[inside], lo, hi))
+            err = np.sum((P - Y[inside]) ** 2, axis=1)
+            out["batches"] = {"messages": len(rec.batches), "points": int(X.shape[0]),
+                              "points_used": int(inside.sum()), "mse": float(err.mean())}
+    th = rec.time_history
+    tr = (rec.result or {}).get("time_response")
+    if th is not None and tr:
+        from .simulate import rk4, rms_error
+
+        n = net.n_inputs
+        cols = th["columns"]
+        true = th["data"][:, [cols.index(c) for c in cols if c.startswith("true.")]]
+        _, x_net = rk4(lambda x, t: net.predict(x), tr["x0"], tr["dt_s"], tr["t_end_s"])
+        rms = rms_error(true, x_net)
+        names = [c.split(".", 1)[1] for c in cols if c.startswith("true.")][:n]
+        t_out = {"steps": int(true.shape[0]), "rms_error": {k: float(r) for k, r in zip(names, rms)}}
+        rec_rms = (tr.get("rms_error") or {}).get("optimized")
+        if network is None and rec_rms:
+            t_out["recorded_rms_error"] = rec_rms
+            t_out["max_abs_difference"] = float(max(abs(t_out["rms_error"][k] - float(rec_rms[k])) for k in names))
+        out["time_history"] = t_out
+    if out["grid"] is None and out["batches"] is None and out["time_history"] is None:
+        raise ValueError(f"{_path(path)} has nothing to replay (no validation grid, model batches or time history)")
+    return out
+
+
+def _check_names(net, inputs, outputs) -> None:
+    if inputs and list(net.input_names) != list(inputs):
+        raise ValueError(f"network inputs {list(net.input_names)} do not match the record's {list(inputs)}")
+    if outputs and list(net.output_names) != list(outputs):
+        raise ValueError(f"network outputs {list(net.output_names)} do not match the record's {list(outputs)}")
+
+
+def cmd_replay(args) -> int:
+    out = replay(args.file, args.network)
+    if args.json:
+        print(json.dumps(_jsonable(out)))
+        return 0
+    print(f"{out['file']} through {out['network']}:")
+    g = out["grid"]
+    if g:
+        line = f"  validation grid ({g['points']} points): MSE {g['mse']:.10g}"
+        if "recorded_mse" in g:
+            line += f" (recorded {g['recorded_mse']:.10g}, difference {g['difference']:.3g})"
+        print(line)
+    b = out["batches"]
+    if b:
+        print(f"  recorded model batches ({b['messages']} messages, {b['points_used']} of {b['points']} points "
+              f"inside the network's domain): MSE {b['mse']:.6g}")
+    t = out["time_history"]
+    if t:
+        print(f"  time history ({t['steps']} steps) RMS error: " + ", ".join(f"{k} {v:.6g}" for k, v in
+                                                                            t["rms_error"].items()))
+        if "max_abs_difference" in t:
+            print(f"    recorded RMS error {_fmt(t['recorded_rms_error'])} (max difference "
+                  f"{t['max_abs_difference']:.3g})")
+    return 0
+
+
+# ----------------------------------------------------------------------------- wiring
+def _guard(fn):
+    def run(args) -> int:
+        from tilt_msgs_py.record import RecordError
+
+        try:
+            return int(fn(args) or 0)
+        except (RecordError, ValueError, OSError, KeyError, RuntimeError) as exc:
+            msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            sys.stderr.write(f"tiltrotor bag {args.bag_command}: error: {msg}\n")
+            return EXIT_ERROR
+
+    return run
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("bag", help="MCAP run records: info, compare, replay",
+                              description="Read the MCAP run records (run.mcap) the suite writes. Records are "
+                                          "only read, never written.")
+    sub = p.add_subparsers(dest="bag_command", metavar="BAG_COMMAND")
+    p.set_defaults(func=lambda a: (p.print_help(), EXIT_ERROR)[1])
+
+    q = sub.add_parser("info", help="topics, counts, the run's configuration and results")
+    q.add_argument("file", help="run.mcap (or its run folder)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_guard(cmd_info))
+
+    q = sub.add_parser("compare", help="two runs side by side: configurations, results, curves, error maps")
+    q.add_argument("a")
+    q.add_argument("b")
+    q.add_argument("--png", help="PNG of the elite curves (default compare_<A>_vs_<B>.png here)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_guard(cmd_compare))
+
+    q = sub.add_parser("replay", help="feed recorded inputs through a network; error against recorded truth")
+    q.add_argument("file")
+    q.add_argument("--network", help="network file (default: the network recorded in FILE)")
+    q.add_argument("--json", action="store_true")
+    q.set_defaults(func=_guard(cmd_replay))
+
+
+def main(argv=None) -> int:
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="tiltrotor")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["bag", *(argv if argv is not None else sys.argv[1:])])
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

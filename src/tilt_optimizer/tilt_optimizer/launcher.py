@@ -1,0 +1,267 @@
+"""The launcher: the three nodes wired together, a case run end to end, a clean shutdown.
+
+    tiltrotor launch CASE --seed S [--in-process] [--model-nodes K] [--json]
+
+Separate-process mode (default) starts the model, optimizer and surrogate nodes as their
+own processes (``ros2 run PKG EXE`` where ros2cli exists, else the same console scripts
+directly), waits for their services, asks the optimizer node's ``run_case`` to run the
+case (the optimizer gets every true value from the model node's ``evaluate_model``), then
+points the surrogate node's ``network_file`` parameter at the new network and checks one
+``predict_forward`` against the network file, and finally stops every process (SIGINT,
+then SIGTERM, then SIGKILL). ``--in-process`` puts the same three nodes in one
+MultiThreadedExecutor in this process. The JSON report has the keys of
+``tiltrotor optimize``, plus ``launch``.
+
+DDS stays on this machine: ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` unless the caller
+set it, and a ``ROS_DOMAIN_ID`` of its own (1 + pid % 100) unless the caller set one.
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["launch", "register", "NODES"]
+
+#: (package, executable, node name) of the suite's nodes
+NODES = (("tilt_model", "model_node", "model_node"),
+         ("tilt_optimizer", "optimizer_node", "optimizer_node"),
+         ("tilt_surrogate", "surrogate_node", "surrogate_node"))
+
+
+def _ros_env() -> dict:
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
+    return dict(os.environ)
+
+
+def _node_command(pkg: str, exe: str, ros_args: list[str]) -> list[str]:
+    if shutil.which("ros2"):
+        return ["ros2", "run", pkg, exe, "--ros-args", *ros_args]
+    here = Path(sys.executable).parent / exe
+    if here.exists():
+        return [str(here), "--ros-args", *ros_args]
+    found = shutil.which(exe)
+    if found:
+        return [found, "--ros-args", *ros_args]
+    return [sys.executable, "-m", f"{pkg}.{exe}", "--ros-args", *ros_args]
+
+
+def _log(msg: str, quiet: bool) -> None:
+    if not quiet:
+        sys.stderr.write(f"[launch] {msg}\n")
+        sys.stderr.flush()
+
+
+class _Processes:
+    def __init__(self, log_dir: Path, quiet: bool):
+        self.procs: list[tuple[str, subprocess.Popen, object]] = []
+        self.log_dir = log_dir
+        self.quiet = quiet
+
+    def start(self, name: str, cmd: list[str], env: dict):
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log = open(self.log_dir / f"{name}.log", "w")
+        _log(f"starting {name}: {' '.join(cmd)}", self.quiet)
+        p = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
+        self.procs.append((name, p, log))
+        return p
+
+    def check_alive(self):
+        for name, p, _ in self.procs:
+            if p.poll() is not None:
+                raise RuntimeError(f"{name} exited early with status {p.returncode}; see {self.log_dir / (name + '.log')}")
+
+    def stop(self):
+        for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0)):
+            alive = [(n, p) for n, p, _ in self.procs if p.poll() is None]
+            if not alive:
+                break
+            for _, p in alive:
+                try:
+                    os.killpg(p.pid, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            for _, p in alive:
+                try:
+                    p.wait(timeout=max(0.05, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    pass
+        for _, _, log in self.procs:
+            log.close()
+        return {n: p.returncode for n, p, _ in self.procs}
+
+
+def _call(executor_spin_ok, client, request, timeout_s: float, what: str):
+    future = client.call_async(request)
+    deadline = time.monotonic() + timeout_s
+    while not future.done():
+        if time.monotonic() > deadline:
+            client.remove_pending_request(future)
+            raise TimeoutError(f"{what}: no answer within {timeout_s:.0f} s")
+        executor_spin_ok()
+        time.sleep(0.01)
+    return future.result()
+
+
+def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: int = 1, options: dict | None = None,
+           out_dir=None, timeout_s: float = 600.0, quiet: bool = False) -> dict:
+    """Run ``case`` through the node suite; returns the optimizer's report plus ``launch``."""
+    env = _ros_env()
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+    from rcl_interfaces.srv import SetParameters
+    from tilt_interfaces.srv import PredictForward, RunCase
+
+    from tilt_msgs_py import conversions as cv
+    from tilt_surrogate.rbf import RBFNetwork
+
+    from .cases import get_case
+
+    get_case(case)  # an unknown case fails here, before any process starts
+    if model_nodes < 1:
+        raise ValueError("--model-nodes must be at least 1")
+    namespaces = [""] if model_nodes == 1 else [f"/model{i}" for i in range(model_nodes)]
+    t0 = time.perf_counter()
+    ctx = Context()
+    rclpy.init(context=ctx)
+    executor = MultiThreadedExecutor(num_threads=6, context=ctx)
+    procs = None
+    local_nodes = []
+    spin_thread = None
+    try:
+        if in_process:
+            from tilt_model.model_node import ModelNode
+            from tilt_surrogate.surrogate_node import SurrogateNode
+
+            from .optimizer_node import OptimizerNode
+
+            for ns in namespaces:
+                local_nodes.append(ModelNode(context=ctx, namespace=ns or "/"))
+            local_nodes.append(OptimizerNode(context=ctx, parameter_overrides=[
+                Parameter("model_namespaces", value=namespaces)]))
+            surrogate = SurrogateNode(context=ctx)
+            local_nodes.append(surrogate)
+            for n in local_nodes:
+                executor.add_node(n)
+            mode = "in-process"
+        else:
+            procs = _Processes(Path("build") / "launch_logs", quiet)
+            for ns in namespaces:
+                args = ["-r", f"__ns:={ns}"] if ns else []
+                procs.start(f"model_node{ns.replace('/', '_')}", _node_command("tilt_model", "model_node", args), env)
+            procs.start("optimizer_node", _node_command(
+                "tilt_optimizer", "optimizer_node", ["-p", f"model_namespaces:={json.dumps(namespaces)}"]), env)
+            procs.start("surrogate_node", _node_command("tilt_surrogate", "surrogate_node", []), env)
+            mode = "processes"
+        client_node = Node("tilt_launcher", context=ctx)
+        executor.add_node(client_node)
+        spin_thread = threading.Thread(target=executor.spin, daemon=True)
+        spin_thread.start()
+        run_cli = client_node.create_client(RunCase, "run_case")
+        pred_cli = client_node.create_client(PredictForward, "predict_forward")
+        param_cli = client_node.create_client(SetParameters, "/surrogate_node/set_parameters")
+        from tilt_interfaces.srv import EvaluateModel
+
+        model_clis = [client_node.create_client(EvaluateModel, f"{ns}/evaluate_model" if ns else "evaluate_model")
+                      for ns in namespaces]
+        deadline = time.monotonic() + 60.0
+        for cli in [run_cli, pred_cli, param_cli, *model_clis]:
+            while not cli.wait_for_service(timeout_sec=0.5):
+                if procs is not None:
+                    procs.check_alive()
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"service {cli.srv_name} did not appear within 60 s")
+        _log(f"all services up after {time.perf_counter() - t0:.1f} s ({mode}); running {case} seed {seed}", quiet)
+
+        alive = procs.check_alive if procs is not None else (lambda: None)
+        req = RunCase.Request()
+        req.case_name, req.seed = case, int(seed)
+        req.options_json = json.dumps(options or {})
+        req.out_dir = str(out_dir or "")
+        t_run = time.perf_counter()
+        resp = _call(alive, run_cli, req, timeout_s, "run_case")
+        if not resp.success:
+            raise RuntimeError(f"the optimizer node reported: {resp.error}")
+        report = json.loads(resp.report_json)
+        run_wall = time.perf_counter() - t_run
+        check = {}
+        if resp.run_dir and (Path(resp.run_dir) / "network.json").exists():
+            net_file = str(Path(resp.run_dir).resolve() / "network.json")
+            preq = SetParameters.Request()
+            preq.parameters = [Parameter("network_file", value=net_file).to_parameter_msg()]
+            presp = _call(alive, param_cli, preq, 30.0, "set network_file")
+            if not presp.results[0].successful:
+                raise RuntimeError(f"the surrogate node refused the network: {presp.results[0].reason}")
+            net = RBFNetwork.load(net_file)
+            X = np.asarray(report["optimized"]["pattern"], dtype=float)
+            fresp = _call(alive, pred_cli, cv.predict_request(X, net.input_names), 30.0, "predict_forward")
+            if not fresp.success:
+                raise RuntimeError(f"predict_forward failed: {fresp.error}")
+            Y, _ = cv.predict_response_to_arrays(fresp)
+            check = {"network_file": net_file, "points": int(X.shape[0]),
+                     "max_abs_diff_vs_core": float(np.max(np.abs(Y - net.predict(X))))}
+            _log(f"surrogate node serves {net_file}: |node - core| = {check['max_abs_diff_vs_core']:.1e}", quiet)
+        report["launch"] = {"mode": mode, "model_nodes": namespaces, "ros_domain_id": env.get("ROS_DOMAIN_ID"),
+                            "discovery_range": env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"),
+                            "run_case_wall_s": run_wall, "total_wall_s": time.perf_counter() - t0,
+                            "surrogate_check": check}
+        return report
+    finally:
+        executor.shutdown(timeout_sec=2.0)
+        for n in local_nodes:
+            n.destroy_node()
+        if procs is not None:
+            codes = procs.stop()
+            _log(f"stopped: {codes}", quiet)
+        rclpy.shutdown(context=ctx)
+
+
+def _cmd_launch(args) -> int:
+    from .cli import _jsonable, _summary_line
+
+    options = {}
+    for key in ("samples", "particles", "generations"):
+        if getattr(args, key) is not None:
+            options[key] = getattr(args, key)
+    if args.no_figures:
+        options["figures"] = False
+    report = launch(args.case, seed=args.seed, in_process=args.in_process, model_nodes=args.model_nodes,
+                    options=options, out_dir=args.out, timeout_s=args.timeout, quiet=args.quiet)
+    if args.json:
+        print(json.dumps(_jsonable(report)))
+    else:
+        print(_summary_line(report))
+        print(f"launch: {report['launch']['mode']}, {len(report['launch']['model_nodes'])} model node(s), "
+              f"{report['launch']['total_wall_s']:.1f} s in all")
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("launch", help="run a case through the ROS 2 node suite (model, optimizer, surrogate)",
+                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
+    p.add_argument("case", help="case name (see 'tiltrotor cases')")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--in-process", action="store_true", help="all nodes in one executor in this process")
+    p.add_argument("--model-nodes", type=int, default=1, help="spread each generation over K model nodes")
+    p.add_argument("--samples", type=int)
+    p.add_argument("--particles", type=int)
+    p.add_argument("--generations", type=int)
+    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--out", help="run folder (default: runs/<case>_seed<S>_<time>)")
+    p.add_argument("--timeout", type=float, default=900.0, help="s to wait for the run (default 900)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_cmd_launch)
