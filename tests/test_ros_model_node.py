@@ -108,3 +108,22 @@ def test_plants_parameter_restricts(ros):
     finally:
         node.set_parameters([Parameter("plants", value=[])])
     assert call(ros, cv.evaluate_request("peaks", [], np.array([[0.0, 20.0]]))).success
+
+
+@pytest.mark.parametrize("name", ["xv15", "peaks20", "xv15-early"])
+def test_serves_xv15_and_case_plants(ros, name):
+    from tilt_model.model_node import resolve_plant
+    from tilt_model.plant import PlantError
+
+    try:
+        local = resolve_plant(name)
+    except PlantError:
+        pytest.skip(f"{name} is not available in this tree")
+    X = np.random.default_rng(4).uniform(local.bounds[:, 0], local.bounds[:, 1], size=(6, local.input_dim))
+    resp = call(ros, cv.evaluate_request(name, local.input_names, X))
+    assert resp.success, resp.error
+    Y, ok, _, names = cv.response_to_arrays(resp)
+    ref = local.evaluate_batch(X)
+    assert names == local.output_names
+    np.testing.assert_array_equal(ok, ref.ok)
+    np.testing.assert_array_equal(Y, ref.outputs)

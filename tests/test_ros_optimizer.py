@@ -53,6 +53,23 @@ def test_same_numbers_as_in_process(ctx, model_nodes):
             assert remote.n_calls == 1
 
 
+def test_case_plant_through_the_service(ctx, model_nodes):
+    from tilt_optimizer.cases import case_names, get_case
+
+    if "xv15-early" not in case_names():
+        pytest.skip("no XV-15 cases in this tree")
+    local = get_case("xv15-early").plant()
+    X = _points(local, 30, seed=8)
+    with RosModelPlant("xv15-early", context=ctx, namespaces=["/m1"], timeout=10.0) as remote:
+        assert remote.input_names == local.input_names
+        np.testing.assert_array_equal(remote.evaluate(X), local.evaluate(X))
+    # split over two nodes: the same numbers as the in-process plant on the same parts
+    # (the XV-15 trim is not bit-identical across batch sizes: ~1e-16 differences)
+    with RosModelPlant("xv15-early", context=ctx, namespaces=["/m1", "/m2"], timeout=10.0) as remote:
+        np.testing.assert_array_equal(remote.evaluate(X), np.vstack([local.evaluate(X[:15]), local.evaluate(X[15:])]))
+        np.testing.assert_allclose(remote.evaluate(X), local.evaluate(X), rtol=1e-12, atol=1e-14)
+
+
 def test_batch_split_over_two_model_nodes(ctx, model_nodes):
     local = get_plant("peaks")
     X = _points(local, 101, seed=3)

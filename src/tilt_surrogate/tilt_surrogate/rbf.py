@@ -135,12 +135,15 @@ def fit_batch(
     mse_goal: float = 0.0,
     method: str = "ols",
     rel_tol: float = 1e-9,
+    tie_tol: float = 1e-7,
 ) -> BatchFit:
     """Train P networks at once on normalized inputs ``Z[P, N, d]``, targets ``Y[P, N, k]``.
 
     ``method="ols"``: forward selection by orthogonal least squares (newrb's strategy),
     vectorized over the P networks; a candidate whose orthogonalized basis column keeps
-    less than ``rel_tol`` of its norm (a sample on top of a chosen one) is never chosen.
+    less than ``rel_tol`` of its norm (a sample on top of a chosen one) is never chosen, and
+    candidates within ``tie_tol`` (relative) of the best gain count as tied and go to the
+    lowest sample index, so rounding noise never decides a choice.
     ``method="exact"``: one neuron per sample (newrbe), solved by least squares.
     """
     Z = np.asarray(Z, dtype=float)
@@ -190,7 +193,11 @@ def fit_batch(
         proj = Ct @ R  # (P, N, k)
         usable = (~chosen) & (norms > rel_tol * norm0)
         gain = np.where(usable, np.sum(proj * proj, axis=2) / np.where(usable, norms, 1.0), -np.inf)
-        j = np.argmax(gain, axis=1)
+        # Near-ties go to the lowest sample index: with N - 1 neurons the last step is an
+        # exact tie (any remaining sample interpolates), and rounding noise in the targets
+        # (1e-16) must not decide which sample is left out.
+        best = gain.max(axis=1, keepdims=True)
+        j = np.argmax(gain >= best - tie_tol * np.abs(best), axis=1)
         go = np.isfinite(gain[pidx, j]) & (mse > mse_goal)
         if not go.any():
             break

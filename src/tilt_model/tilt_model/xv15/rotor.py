@@ -58,6 +58,7 @@ KP = np.tan(P.DELTA3_RAD)  # pitch-flap coupling: theta = theta_control - KP * b
 # eq. (6) stiffness of the cyclic flap modes of a gimbaled rotor: the hub spring acts on
 # the tip-path-plane tilt, K_hub = (N_b / 2) K_beta per blade -> nu^2 - 1 for cyclic
 NU2_MINUS_1 = 2.0 * P.HUB_SPRING_NMPRAD / (P.N_BLADES * P.BLADE_FLAP_INERTIA_KGM2 * P.OMEGA_RADPS**2)
+_XS = P.BLADE_CLMAX / (0.75 * (1.0 / 3.0) ** 0.25)  # peak of x / (1 + (x/x_s)^4) is 0.5699 x_s
 BETA0 = P.PRECONE_RAD  # gimbal: coning fixed at the precone (row 1 of Pi is the identity)
 
 
@@ -143,14 +144,14 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     alpha = np.arctan2(uP, uT)
     alpha += th_k[:, :, None]
     alpha += grid.twist[None, None, :]
-    # blade section: linear lift with a smooth saturation at CLMAX, parabolic drag
+    # blade section: linear lift a0 alpha with a smooth stall, cl = x / (1 + (x/x_s)^4),
+    # x = a0 alpha, whose peak is CLMAX (x_s = CLMAX / 0.5699), and a parabolic drag polar
     x = A0 * alpha
-    y4 = x * (1.0 / P.BLADE_CLMAX)
+    y4 = x * (1.0 / _XS)
     y4 *= y4
     y4 *= y4
-    y4 += 1.0  # 1 + y^4
-    D = np.sqrt(np.sqrt(y4))
-    cl = x / D
+    y4 += 1.0  # 1 + (x/x_s)^4
+    cl = x / y4
     cd = alpha * alpha
     cd *= P.BLADE_CD2
     cd += P.BLADE_CD0
@@ -168,7 +169,8 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     }
     if Bl is not None:
         # h = d fp / d alpha, g = d fp / d u_P (with theta held)
-        dcl = A0 / (D * y4)
+        dcl = (4.0 - 3.0 * y4) / (y4 * y4)  # d cl / d x = (1 - 3 (x/x_s)^4) / (1 + (x/x_s)^4)^2
+        dcl *= A0
         h = dcl * uT
         h += (2.0 * P.BLADE_CD2) * alpha * uP
         h *= U
@@ -202,35 +204,44 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     return out
 
 
-def _pitt_peters_targets(st, lam0, CT, CLs, CMc):
-    """Eqs. (4)-(5): quasi-steady Pitt-Peters inflow from C_T and the hub lift moments.
+def pitt_peters_matrix(st, lam0):
+    """Eqs. (4)-(5): the quasi-steady Pitt-Peters map [C_T, C_Ls, C_Mc] -> [lambda0,
+    lambda1c, lambda1s] in hub axes, (M, 3, 3), at the uniform induced inflow ``lam0``.
 
     The moment harmonics are rotated into the hub-wind frame (wake skew along the
-    in-plane wind), L_nl applied, and the result rotated back.  L_nl is used in the
-    symmetric form of Peters & HaQuang (1988) with the moments written as first-harmonic
-    lift moments (lift on the downstream side -> more inflow there), see the docs.
+    in-plane wind), L_nl applied with the mass-flow parameters V_T (column of C_T) and V
+    (moment columns), and the result rotated back.  L_nl is used in the symmetric form of
+    Peters & HaQuang (1988) with the moments written as first-harmonic lift moments
+    (lift on the downstream side -> more inflow there), see docs/xv15-model.md.
     """
     mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
     mu2 = mx * mx + my * my
     mu = np.sqrt(mu2)
     lam_t = lam0 - mz  # resultant inflow lambda_m - mu_z (down through the disc)
-    VT = np.sqrt(mu2 + lam_t * lam_t)
-    VT = np.maximum(VT, 1e-6)
-    V = (mu2 + lam_t * (lam_t + lam0)) / VT  # eq. (5) mass-flow parameter
-    V = np.maximum(V, 1e-3)
+    VT = np.maximum(np.sqrt(mu2 + lam_t * lam_t), 1e-6)
+    V = np.maximum((mu2 + lam_t * (lam_t + lam0)) / VT, 1e-3)  # eq. (5)
     sa = np.clip(lam_t / VT, -0.999, 1.0)  # sin of the wake angle alpha
     tau = np.sqrt((1.0 - sa) / (1.0 + sa))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cz = np.where(mu > 0, mx / np.where(mu > 0, mu, 1.0), 1.0)
-        sz = np.where(mu > 0, my / np.where(mu > 0, mu, 1.0), 0.0)
-    CMc_w = CMc * cz - CLs * sz
-    CLs_w = CMc * sz + CLs * cz
-    l0 = 0.5 * CT / VT + _K15PI64 * tau * CMc_w / V
-    l1s_w = 4.0 / (1.0 + sa) * CLs_w / V
-    l1c_w = _K15PI64 * tau * CT / VT + 4.0 * sa / (1.0 + sa) * CMc_w / V
-    l1c = l1c_w * cz + l1s_w * sz
-    l1s = -l1c_w * sz + l1s_w * cz
-    return np.stack([l0, l1c, l1s], axis=1)
+    pos = mu > 0
+    muq = np.where(pos, mu, 1.0)
+    cz = np.where(pos, mx / muq, 1.0)
+    sz = np.where(pos, my / muq, 0.0)
+    k1 = 0.5 / VT
+    k2 = _K15PI64 * tau / V
+    k3 = 4.0 / ((1.0 + sa) * V)
+    k4 = _K15PI64 * tau / VT
+    k5 = 4.0 * sa / ((1.0 + sa) * V)
+    Lm = np.empty((mx.shape[0], 3, 3))
+    Lm[:, 0, 0] = k1
+    Lm[:, 0, 1] = -k2 * sz
+    Lm[:, 0, 2] = k2 * cz
+    Lm[:, 1, 0] = k4 * cz
+    Lm[:, 1, 1] = (k3 - k5) * sz * cz
+    Lm[:, 1, 2] = k5 * cz * cz + k3 * sz * sz
+    Lm[:, 2, 0] = -k4 * sz
+    Lm[:, 2, 1] = k5 * sz * sz + k3 * cz * cz
+    Lm[:, 2, 2] = (k3 - k5) * sz * cz
+    return Lm
 
 
 def _initial_lambda0(st):
@@ -254,11 +265,12 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
                 grid: RotorGrid = GRID):
     """Solve inflow (eqs. 3-5) and flapping (eq. 9) to convergence for every rotor.
 
-    Per-rotor iteration: flapping from the current inflow (affine, exact), blade element
-    pass for C_T and the lift moments, Pitt-Peters targets; Newton step on lambda0 and a
-    relaxed fixed-point step on the harmonics.  Each rotor stops when the largest change of
-    [lambda0, lambda1c, lambda1s] is below ``tol``; rotors still moving after ``max_iter``
-    (or non-finite) come back with ``converged=False``.
+    Per-rotor iteration: flapping from the current inflow (affine, exact), a blade
+    element pass for the loads and the exact derivative of C_T and the lift moments with
+    respect to the inflow, then a Newton step of eq. (4).  Each rotor stops when the Newton
+    step (largest change of [lambda0, lambda1c, lambda1s]) is below ``tol``; its loads are
+    those of that last pass.  Rotors still moving after ``max_iter`` passes (or non-finite)
+    come back with ``converged=False``.
     """
     M = st["theta0"].shape[0]
     beta_base, Bl = flapping_coefficients(st["mu_x"], st["mu_y"], st["mu_z"], st["p_bar"],
@@ -268,6 +280,9 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     lam[:, 0] = _initial_lambda0(st)
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
+    out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
+    lam_out = np.full((M, 3), np.nan)
+    beta_out = np.full((M, 2), np.nan)
     active = np.arange(M)
     eye = np.eye(3)[None]
     eps = 1e-7
@@ -278,33 +293,36 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         la = lam[active]
         Bs = Bl[active]
         beta = beta_base[active] + np.einsum("mij,mj->mi", Bs, la)
-        bet = blade_element_pass(sub, la, beta, False, grid, Bl=Bs)
-        CT, CLs, CMc = bet["C_T"], bet["C_Ls"], bet["C_Mc"]
-        target = _pitt_peters_targets(sub, la[:, 0], CT, CLs, CMc)
-        # Newton on R(lambda) = lambda - L_nl(lambda) C(lambda): the C-part of the Jacobian
-        # is exact (dC from the blade pass, linear in the targets), the lambda0-dependence
-        # of L_nl (V_T, V, wake angle) by a forward difference of the targets
+        bet = blade_element_pass(sub, la, beta, True, grid, Bl=Bs)
+        for k in out:
+            out[k][active] = bet[k]
+        lam_out[active] = la
+        beta_out[active] = beta
+        Ck = np.stack([bet["C_T"], bet["C_Ls"], bet["C_Mc"]], axis=1)
         dC = bet["dC"]
-        Jt = np.empty((la.shape[0], 3, 3))
-        for j in range(3):
-            Cp = [CT + eps * dC[:, 0, j], CLs + eps * dC[:, 1, j], CMc + eps * dC[:, 2, j]]
-            l0p = la[:, 0] + (eps if j == 0 else 0.0)
-            Jt[:, :, j] = (_pitt_peters_targets(sub, l0p, *Cp) - target) / eps
-        R = la - target
-        step = np.linalg.solve(eye - Jt, R[:, :, None])[:, :, 0]
-        step = np.clip(step, -0.05, 0.05)
-        new = la - step
+        # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
+        # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
+        # lambda0 (V_T, V, wake angle) kept in a few inner Newton iterations (O(M) each)
+        x = la.copy()
+        for _ in range(3 if it == 0 else 1):
+            Cx = Ck + np.einsum("mij,mj->mi", dC, x - la)
+            Lm = pitt_peters_matrix(sub, x[:, 0])
+            dLm = (pitt_peters_matrix(sub, x[:, 0] + eps) - Lm) / eps
+            R = x - np.einsum("mij,mj->mi", Lm, Cx)
+            J = eye - np.einsum("mij,mjk->mik", Lm, dC)
+            J[:, :, 0] -= np.einsum("mij,mj->mi", dLm, Cx)
+            dx = np.linalg.solve(J, R[:, :, None])[:, :, 0]
+            x = x - np.clip(dx, -0.05, 0.05)
+        step = x - la
         change = np.max(np.abs(step), axis=1)
-        finite = np.isfinite(change) & (np.abs(new[:, 0]) < 1.0)
-        lam[active] = np.where(finite[:, None], new, la)
+        finite = np.isfinite(change) & (np.abs(x[:, 0]) < 1.0) & np.isfinite(bet["C_T"])
+        lam[active] = np.where(finite[:, None], x, la)
         iters[active] = it + 1
         done = finite & (change < tol)
         converged[active[done]] = True
         active = active[finite & ~done]
-    beta = beta_base + np.einsum("mij,mj->mi", Bl, lam)
-    out = blade_element_pass(st, lam, beta, True, grid)
-    out["lambda"] = lam
-    out["beta"] = beta
-    out["converged"] = converged & np.isfinite(out["C_T"])
+    out["lambda"] = lam_out
+    out["beta"] = beta_out
+    out["converged"] = converged
     out["iterations"] = iters
     return out

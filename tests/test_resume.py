@@ -1,0 +1,97 @@
+"""Kill test: a run stopped with SIGKILL part-way leaves a readable record, and
+``--resume RUN_DIR`` continues from it to the same result as an uninterrupted run."""
+import os
+import signal
+import subprocess
+import sys
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tilt_msgs_py.record import RecordError, RecordWarning, load_resume, read_run
+from tilt_optimizer import bag_cli
+from tilt_optimizer.run import run_case
+
+SRC = Path(__file__).resolve().parents[1] / "src"
+ARGS = ["peaks20", "--seed", "3", "--generations", "60", "--no-figures", "--quiet"]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(SRC / p) for p in ("tilt_model", "tilt_surrogate", "tilt_optimizer", "tilt_msgs_py")]
+        + [env.get("PYTHONPATH", "")])
+    return env
+
+
+def _generations(path) -> int:
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RecordWarning)
+            return read_run(path).last_generation
+    except (RecordError, FileNotFoundError):
+        return 0
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGKILL"), reason="needs SIGKILL")
+def test_sigkill_then_resume_gives_the_uninterrupted_result(tmp_path):
+    run_dir = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "tilt_optimizer.cli", "optimize", *ARGS, "--out", str(run_dir)],
+                            env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    mcap = run_dir / "run.mcap"
+    deadline = time.monotonic() + 60
+    try:
+        while _generations(mcap) < 10:
+            assert proc.poll() is None, f"the run ended before it could be killed: {proc.stderr.read()!r}"
+            assert time.monotonic() < deadline, "no 10 generations recorded within 60 s"
+            time.sleep(0.02)
+    finally:
+        if proc.poll() is None:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL, "the run finished before the kill; make it longer"
+    killed_bytes = mcap.read_bytes()
+
+    # the partial file: bag info reads it, with a warning
+    with pytest.warns(RecordWarning):
+        partial = read_run(mcap)
+    g = partial.last_generation
+    assert 10 <= g < 60 and not partial.complete and partial.result is None
+    info = bag_cli.info(run_dir)
+    assert info["generations_recorded"] == g and not info["complete"]
+    assert info["config"]["seed"] == 3 and info["topics"]["/optimizer_progress"]["count"] == g
+    res = load_resume(run_dir)
+    assert res.state.generation == g and res.elite_mse.shape == (g,)
+
+    resumed = run_case("peaks20", resume=run_dir, figures=False)
+    full = run_case("peaks20", seed=3, generations=60, figures=False, out_dir=tmp_path / "full")
+    assert resumed["optimized"]["mse"] == full["optimized"]["mse"]
+    assert resumed["optimized"]["elite_mse"] == full["optimized"]["elite_mse"]
+    assert resumed["optimized"]["pattern"] == full["optimized"]["pattern"]
+    assert resumed["resumed_from_generation"] == g
+
+    # the interrupted file is kept untouched; the new record holds the whole history
+    assert (run_dir / "run.interrupted.mcap").read_bytes() == killed_bytes
+    a, b = read_run(mcap), read_run(tmp_path / "full" / "run.mcap")
+    assert a.complete and list(a.generations) == list(range(1, 61))
+    np.testing.assert_array_equal(a.elite_mse, b.elite_mse)
+    assert a.topics == b.topics
+    assert all(x < y for x, y in zip(a.log_times, a.log_times[1:]))
+    assert a.config["resumed"]["from_generation"] == g
+
+    # resuming again never writes over the first interrupted file
+    run_case("peaks20", resume=run_dir, figures=False, baselines=False)
+    assert (run_dir / "run.interrupted.mcap").read_bytes() == killed_bytes
+    assert (run_dir / "run.interrupted.1.mcap").exists()
+
+
+def test_resume_without_a_record_is_a_clear_error(tmp_path):
+    with pytest.raises(RecordError, match="does not exist"):
+        load_resume(tmp_path)
+    (tmp_path / "run.mcap").write_bytes(b"")
+    with pytest.raises(RecordError, match="empty"):
+        load_resume(tmp_path)
