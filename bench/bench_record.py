@@ -4,8 +4,10 @@
 
 Runs are interleaved (off, on, off, on, ...) after one warm-up, each writing its run folder
 (report, network, pattern; no figures) to a temporary folder; the time is the whole
-``run_case`` call. Prints the median of each, the overhead ratio (target < 10 %), and the
-recorder's own time inside the recorded runs (RunRecorder.wall_overhead_s).
+``run_case`` call. Prints the best (and median) of each, the overhead ratio of the bests
+(target < 10 %; bests are robust against other jobs on the machine), and the recorder's own
+time measured inside the recorded runs (``RunRecorder.wall_overhead_s``: encoding, writing,
+chunk compression and flushing). Exit status 1 if the overhead is 10 % or more.
 """
 from __future__ import annotations
 
@@ -52,15 +54,15 @@ def main(argv=None) -> int:
         for i in range(args.repeats):
             off.append(one(False, i))
             on.append(one(True, i))
-    t_off, t_on = statistics.median(off), statistics.median(on)
+    t_off, t_on = min(off), min(on)
     ratio = t_on / t_off - 1.0
-    print(f"{args.case}, {args.generations} generations, {args.repeats} repeats (median):")
-    print(f"  without recording  {t_off:8.3f} s   {' '.join(f'{v:.3f}' for v in off)}")
-    print(f"  with recording     {t_on:8.3f} s   {' '.join(f'{v:.3f}' for v in on)}")
-    print(f"  overhead           {100 * ratio:+7.1f} %   (target < 10 %)")
-    print(f"  recorder's own time inside the recorded runs: median {statistics.median(inner[1:] or inner):.3f} s "
-          f"({100 * statistics.median(inner[1:] or inner) / t_off:.1f} % of a run); "
-          f"run.mcap {statistics.median(sizes) / 1e6:.2f} MB")
+    own = statistics.median(inner[1:] or inner)
+    print(f"{args.case}, {args.generations} generations, {args.repeats} repeats (best of; median in brackets):")
+    print(f"  without recording  {t_off:8.3f} s  [{statistics.median(off):.3f}]   {' '.join(f'{v:.3f}' for v in off)}")
+    print(f"  with recording     {t_on:8.3f} s  [{statistics.median(on):.3f}]   {' '.join(f'{v:.3f}' for v in on)}")
+    print(f"  overhead           {100 * ratio:+7.1f} %   (best of each; target < 10 %)")
+    print(f"  recorder's own time inside the recorded runs: median {own:.3f} s "
+          f"({100 * own / t_off:.1f} % of a run); run.mcap {statistics.median(sizes) / 1e6:.2f} MB")
     return 0 if ratio < 0.10 else 1
 
 
