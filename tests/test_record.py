@@ -3,10 +3,8 @@
 import hashlib
 import io
 import json
-import shutil
 import subprocess
 import sys
-import warnings
 from pathlib import Path
 
 import numpy as np

@@ -17,7 +17,7 @@ ros_env.setup(__name__)
 
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from tilt_interfaces.msg import OptimizerProgress, RunResult  # noqa: E402
+from tilt_interfaces.msg import OptimizerProgress, RunConfig, RunResult  # noqa: E402
 from tilt_interfaces.srv import RunCase  # noqa: E402
 
 from tilt_model import PlantError, get_plant  # noqa: E402
@@ -160,7 +160,8 @@ def test_optimizer_node_run_case_matches_in_process(ctx, model_nodes):
     opt = OptimizerNode(context=ctx, parameter_overrides=[
         Parameter("model_namespaces", value=["/m1", "/m2"]), Parameter("model_timeout", value=5.0)])
     client_node = Node("test_run_case_client", context=ctx)
-    progress, results = [], []
+    progress, results, configs = [], [], []
+    client_node.create_subscription(RunConfig, "run_config", configs.append, 10)
     client_node.create_subscription(OptimizerProgress, "optimizer_progress", progress.append, 100)
     client_node.create_subscription(RunResult, "run_result", results.append, 10)
     client = client_node.create_client(RunCase, "run_case")
@@ -180,6 +181,10 @@ def test_optimizer_node_run_case_matches_in_process(ctx, model_nodes):
         assert [p.generation for p in progress][-3:] == [1, 2, 3]
         assert progress[-1].rows == 40 and progress[-1].cols == 2
         assert results[-1].success
+        assert ros_env.spin_until(ex, lambda: configs, timeout=5.0)
+        cfg = json.loads(configs[-1].json)
+        assert cfg["case"] == "peaks20" and cfg["model_plant"] == "peaks"
+        assert cfg["model_services"] == ["/m1/evaluate_model", "/m2/evaluate_model"]
         bad = ros_env.call(ex, client, RunCase.Request(case_name="nope", seed=1), timeout=10.0)
         assert not bad.success and "unknown case 'nope'" in bad.error
         bad = ros_env.call(ex, client, RunCase.Request(case_name="peaks20", options_json='{"colour": 1}'))

@@ -85,3 +85,19 @@ def test_recorder_node_writes_a_record_the_suite_reads(tmp_path):
         assert sch.name == R.TOPICS[ch.topic] and sch.encoding == "ros2msg"
         assert sch.data.decode() == R._msgdef(sch.name)
     assert json.loads(json.dumps(got.summary()))["messages"] == 9
+
+
+def test_bag_replay_through_the_surrogate_node_equals_offline():
+    from pathlib import Path
+
+    from tilt_optimizer import bag_cli
+
+    bags = sorted((Path(__file__).resolve().parents[1] / "bags").glob("peaks20*.mcap"))
+    if not bags:
+        pytest.skip("no committed peaks20 bag")
+    offline = bag_cli.replay(bags[0])
+    via = bag_cli.replay(bags[0], via_node=True)
+    assert via["via"].startswith("surrogate node") and offline["via"] == "offline"
+    assert via["grid"]["mse"] == pytest.approx(offline["grid"]["mse"], rel=1e-12)
+    assert abs(via["grid"]["difference"]) <= 1e-9 * via["grid"]["recorded_mse"]
+    assert via["batches"]["mse"] == pytest.approx(offline["batches"]["mse"], rel=1e-12)

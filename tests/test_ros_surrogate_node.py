@@ -139,8 +139,10 @@ def _inverse_core():
 
 def test_inverse_service_and_state_command_loop(ros, files):
     node = ros["node"]
-    req = cv.solve_inverse_request(["x1"], [[0.5]], ["x2_dot"], [[0.1]], ["x2"])
-    if _inverse_core() is None:
+    # Van der Pol: x1_dot = x2, so with x1 held the control x2 that gives x1_dot = 0.7 is ~0.7
+    req = cv.solve_inverse_request(["x1"], [[0.5], [-1.0]], ["x1_dot"], [[0.7], [-1.2]], ["x2"])
+    core = _inverse_core()
+    if core is None:
         resp = ros_env.call(ros["ex"], ros["inverse"], req)
         assert not resp.success and "inverse model not available" in resp.error
         return
@@ -150,26 +152,43 @@ def test_inverse_service_and_state_command_loop(ros, files):
         resp = ros_env.call(ros["ex"], ros["inverse"], req)
         assert resp.success, resp.error
         out = cv.solve_inverse_response_to_arrays(resp)
-        direct = node.solve(["x1"], np.array([[0.5]]), ["x2_dot"], np.array([[0.1]]), ["x2"])
-        np.testing.assert_array_equal(out["controls"], direct["controls"])
+        direct = core(files["vdp"], [[0.5], [-1.0]], [[0.7], [-1.2]], state_names=["x1"],
+                      wanted_names=["x1_dot"], free_inputs=["x2"])
+        np.testing.assert_array_equal(out["controls"], direct.controls)
+        np.testing.assert_array_equal(out["residual"], direct.residual)
+        np.testing.assert_array_equal(out["converged"], direct.converged)
+        assert out["converged"].all() and not out["saturated"].any()
+        full = np.hstack([[[0.5], [-1.0]], out["controls"]])  # the network reaches the wanted values there
+        np.testing.assert_allclose(files["vdp"].predict(full)[:, 0], [0.7, -1.2], atol=1e-6)
+        np.testing.assert_allclose(out["controls"][:, 0], [0.7, -1.2], atol=0.2)  # and x2 ~ x1_dot
+        # out of reach: x2_dot at x1 = 0.5 stays near -0.5; a control saturates, no row converges
+        far = ros_env.call(ros["ex"], ros["inverse"],
+                           cv.solve_inverse_request(["x1"], [[0.5]], ["x2_dot"], [[5.0]], ["x2"]))
+        assert not far.success and "no row converged" in far.error
+        assert list(far.saturated) == [True] and list(far.converged) == [False]
         # the in-loop topic: one ControlCommand per StateCommand, stamp copied
         n0 = len(ros["controls"])
         for i in range(3):
-            m = StateCommand(state_names=["x1"], state=[0.5], wanted_names=["x2_dot"], wanted=[0.1],
+            m = StateCommand(state_names=["x1"], state=[0.5], wanted_names=["x1_dot"], wanted=[0.7],
                              free_inputs=["x2"])
             m.header.stamp.sec = 100 + i
             ros["state_pub"].publish(m)
         assert ros_env.spin_until(ros["ex"], lambda: len(ros["controls"]) >= n0 + 3, timeout=5.0)
         got = ros["controls"][n0:]
         assert [c.header.stamp.sec for c in got] == [100, 101, 102]
-        assert list(got[0].control_names) == ["x2"]
-        assert got[0].controls[0] == pytest.approx(direct["controls"][0, 0])
+        assert all(c.success for c in got) and list(got[0].control_names) == ["x2"]
+        one = core(files["vdp"], [[0.5]], [[0.7]], state_names=["x1"], wanted_names=["x1_dot"],
+                   free_inputs=["x2"])  # the topic solves one row at a time
+        assert got[0].controls[0] == one.controls[0, 0]
+        assert abs(got[0].residual[0]) <= 1e-6
     finally:
         node.set_parameters([Parameter("network_file", value=str(files["dir"] / "a.json"))])
 
 
-def _grid_inverse(net, *, state, state_names, wanted, wanted_names, free_inputs, bounds, x0=None):
+def _grid_inverse(net, state, wanted, *, state_names, wanted_names, free_inputs, bounds, x0=None):
     """A stand-in inverse core (brute-force over a fine grid) to test the node's plumbing."""
+    from types import SimpleNamespace
+
     names = net.input_names
     n = wanted.shape[0]
     grid = np.linspace(bounds[0, 0], bounds[0, 1], 2001)
@@ -181,7 +200,12 @@ def _grid_inverse(net, *, state, state_names, wanted, wanted_names, free_inputs,
         full[:, names.index(free_inputs[0])] = grid
         y = net.predict(full)[:, net.output_names.index(wanted_names[0])]
         U[i, 0] = grid[np.argmin(np.abs(y - wanted[i, 0]))]
-    return {"controls": U, "converged": np.ones(n, bool)}
+    full = np.zeros((n, len(names)))
+    full[:, [names.index(s) for s in state_names]] = state
+    full[:, names.index(free_inputs[0])] = U[:, 0]
+    resid = net.predict(full)[:, [net.output_names.index(w) for w in wanted_names]] - wanted
+    return SimpleNamespace(controls=U, converged=np.ones(n, bool), residual=resid,
+                           saturated=np.isclose(U, bounds[0, 0]) | np.isclose(U, bounds[0, 1]))
 
 
 def test_inverse_plumbing_with_stand_in_core(ros, files, monkeypatch):
@@ -196,11 +220,11 @@ def test_inverse_plumbing_with_stand_in_core(ros, files, monkeypatch):
         resp = ros_env.call(ros["ex"], ros["inverse"], cv.solve_inverse_request(["x1"], S, ["x2_dot"], W, ["x2"]))
         assert resp.success, resp.error
         out = cv.solve_inverse_response_to_arrays(resp)
-        expected = _grid_inverse(files["vdp"], state=S, state_names=["x1"], wanted=W, wanted_names=["x2_dot"],
+        expected = _grid_inverse(files["vdp"], S, W, state_names=["x1"], wanted_names=["x2_dot"],
                                  free_inputs=["x2"], bounds=files["vdp"].bounds[[1]])
-        np.testing.assert_array_equal(out["controls"], expected["controls"])
+        np.testing.assert_array_equal(out["controls"], expected.controls)
         assert out["free_inputs"] == ["x2"] and out["residual"].shape == (2, 1)
-        # residual = achieved - wanted, computed by the node from the network
+        # residual = achieved - wanted
         full = np.hstack([S, out["controls"]])
         np.testing.assert_allclose(out["residual"], files["vdp"].predict(full)[:, 1:] - W)
         bad = ros_env.call(ros["ex"], ros["inverse"], cv.solve_inverse_request(["q"], S, ["x2_dot"], W, ["x2"]))
@@ -215,6 +239,6 @@ def test_inverse_plumbing_with_stand_in_core(ros, files, monkeypatch):
         got = ros["controls"][n0:]
         assert [c.header.stamp.sec for c in got] == [100, 101, 102]
         assert all(c.success for c in got) and list(got[0].control_names) == ["x2"]
-        assert got[0].controls[0] == expected["controls"][0, 0]
+        assert got[0].controls[0] == expected.controls[0, 0]
     finally:
         node.set_parameters([Parameter("network_file", value=str(files["dir"] / "a.json"))])

@@ -11,6 +11,6 @@ string[] input_units          # d units of the pattern columns
 uint32 rows                   # N, number of samples in the elite pattern
 uint32 cols                   # d, number of inputs per sample
 float64[] elite_pattern       # N x d row-major elite sample pattern, in input_units
-uint64 evaluations            # true-model point evaluations so far (-)
+uint64 evaluations            # fitness evaluations so far (patterns scored: network fit + validation MSE) (-)
 float64 wall_time             # s, wall-clock time since the run started
 string info_json              # any further per-generation values, as a JSON object ("" = none)

@@ -15,4 +15,6 @@ from .conversions import (  # noqa: F401
     to_matrix,
 )
 
+__all__ = ["ConversionError", "float64_array", "from_matrix", "response_to_arrays", "to_matrix"]
+
 __version__ = "0.1.0"

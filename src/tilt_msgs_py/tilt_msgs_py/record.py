@@ -32,9 +32,7 @@ one readable. Reading decodes through ``mcap_ros2.decoder.DecoderFactory`` with
 """
 from __future__ import annotations
 
-import base64  # noqa: F401  (kept for tools that want to embed raw arrays)
 import json
-import math
 import os
 import re
 import struct
@@ -195,7 +193,7 @@ def _parse_msgdef(name: str, text: str) -> dict[str, list[tuple[str, str, str | 
     array_kind: None (scalar), "seq" (unbounded or bounded sequence), "fixed".
     """
     types: dict[str, list] = {}
-    cur, pkg = _short(name), _short(name).split("/")[0]
+    cur = _short(name)
     lines: list[str] = []
     blocks = []
     for raw in text.splitlines():
@@ -230,7 +228,6 @@ def _parse_msgdef(name: str, text: str) -> dict[str, list[tuple[str, str, str | 
             kind = None if arr is None else ("fixed" if size and not _le else "seq")
             fields.append((ftype, fname, kind, int(size) if kind == "fixed" else 0))
         types[tname] = fields
-    del pkg
     return types
 
 
@@ -738,7 +735,6 @@ class RunRecord:
 
     def summary(self) -> dict:
         cfg = self.config or {}
-        res = self.result or {}
         return {
             "path": self.path,
             "complete": self.complete,
@@ -761,7 +757,7 @@ def _warn(rec: RunRecord, text: str) -> None:
 _MAGIC = b"\x89MCAP0\r\n"
 
 
-def read_run(path, *, keep_raw: bool = False, quiet: bool = False) -> RunRecord:
+def read_run(path, *, keep_raw: bool = False) -> RunRecord:
     """Read a run record, tolerantly.
 
     A file cut short (a killed run) gives every message up to the last complete chunk,
@@ -1030,5 +1026,3 @@ def load_resume(run_dir) -> Resumed:
         record=rec,
     )
 
-
-_ = math  # (math kept for users of the module namespace)

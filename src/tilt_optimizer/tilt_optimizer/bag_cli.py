@@ -2,7 +2,7 @@
 
     tiltrotor bag info FILE [--json]
     tiltrotor bag compare A B [--png PATH] [--json]
-    tiltrotor bag replay FILE [--network NET] [--json]
+    tiltrotor bag replay FILE [--network NET] [--via-node] [--json]
 
 FILE may be a run folder (its run.mcap is used). Records are only read, never written.
 Warnings (a record cut short, an unknown schema) go to stderr; errors print one line and
@@ -272,7 +272,32 @@ def cmd_compare(args) -> int:
 
 
 # ----------------------------------------------------------------------------- replay
-def replay(path, network=None) -> dict:
+def replay(path, network=None, *, via_node: bool = False) -> dict:
+    """Feed the record's inputs through a network (offline, or ``via_node``: through the
+    surrogate node's ``predict_forward`` service, with an in-process node serving it)."""
+    if via_node:
+        import tempfile
+
+        from tilt_msgs_py.ros_recorder import surrogate_predictor
+
+        with tempfile.TemporaryDirectory() as tmp:
+            net_file = network
+            if net_file is None:
+                rec = _read(path)
+                if rec.network is None:
+                    raise ValueError(f"{_path(path)} holds no /network message; give --network NET")
+                net_file = Path(tmp) / "recorded_network.json"
+                net_file.write_text(json.dumps(rec.network))
+            with surrogate_predictor(net_file) as predict:
+                out = _replay(path, network, predict)
+        out["via"] = "surrogate node (predict_forward)"
+        return out
+    out = _replay(path, network, None)
+    out["via"] = "offline"
+    return out
+
+
+def _replay(path, network, predict) -> dict:
     from tilt_surrogate.rbf import RBFNetwork
 
     rec = _read(path)
@@ -289,7 +314,7 @@ def replay(path, network=None) -> dict:
     v = rec.validation or {}
     if "grid" in v:
         _check_names(net, v.get("input_names"), v.get("output_names"))
-        pred = net.predict(v["grid"])
+        pred = (predict or net.predict)(v["grid"])
         mse = float(np.mean(np.sum((pred - v["truth"]) ** 2, axis=1)))
         g = {"points": int(v["grid"].shape[0]), "mse": mse}
         if recorded is not None:
@@ -306,13 +331,13 @@ def replay(path, network=None) -> dict:
         tol = 1e-9 * np.maximum(1.0, np.abs(net.bounds))
         inside = ok & np.all((X >= lo - tol[:, 0]) & (X <= hi + tol[:, 1]), axis=1)
         if X.shape[1] == net.n_inputs and inside.any():
-            P = net.predict(np.clip(X[inside], lo, hi))
+            P = (predict or net.predict)(np.clip(X[inside], lo, hi))
             err = np.sum((P - Y[inside]) ** 2, axis=1)
             out["batches"] = {"messages": len(rec.batches), "points": int(X.shape[0]),
                               "points_used": int(inside.sum()), "mse": float(err.mean())}
     th = rec.time_history
     tr = (rec.result or {}).get("time_response")
-    if th is not None and tr:
+    if th is not None and tr:  # (offline always: an RK4 step per service call would be slow)
         from .simulate import rk4, rms_error
 
         n = net.n_inputs
@@ -340,11 +365,11 @@ def _check_names(net, inputs, outputs) -> None:
 
 
 def cmd_replay(args) -> int:
-    out = replay(args.file, args.network)
+    out = replay(args.file, args.network, via_node=args.via_node)
     if args.json:
         print(json.dumps(_jsonable(out)))
         return 0
-    print(f"{out['file']} through {out['network']}:")
+    print(f"{out['file']} through {out['network']} ({out['via']}):")
     g = out["grid"]
     if g:
         line = f"  validation grid ({g['points']} points): MSE {g['mse']:.10g}"
@@ -372,7 +397,7 @@ def _guard(fn):
 
         try:
             return int(fn(args) or 0)
-        except (RecordError, ValueError, OSError, KeyError, RuntimeError) as exc:
+        except (RecordError, ValueError, OSError, KeyError, RuntimeError, ImportError) as exc:
             msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
             sys.stderr.write(f"tiltrotor bag {args.bag_command}: error: {msg}\n")
             return EXIT_ERROR
@@ -402,6 +427,9 @@ def register(subparsers) -> None:
     q = sub.add_parser("replay", help="feed recorded inputs through a network; error against recorded truth")
     q.add_argument("file")
     q.add_argument("--network", help="network file (default: the network recorded in FILE)")
+    q.add_argument("--via-node", action="store_true",
+                   help="predict through the surrogate node's predict_forward service (an in-process node "
+                        "serving the network; needs ROS 2) instead of offline")
     q.add_argument("--json", action="store_true")
     q.set_defaults(func=_guard(cmd_replay))
 

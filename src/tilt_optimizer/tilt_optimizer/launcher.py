@@ -40,7 +40,20 @@ NODES = (("tilt_model", "model_node", "model_node"),
 def _ros_env() -> dict:
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
-    return dict(os.environ)
+    env = dict(os.environ)
+    # The child processes must import the same suite packages as this process, also when
+    # it runs from a source checkout rather than an installed environment.
+    import tilt_model
+    import tilt_msgs_py
+    import tilt_surrogate
+
+    import tilt_optimizer
+
+    roots = [str(Path(m.__file__).resolve().parent.parent)
+             for m in (tilt_model, tilt_surrogate, tilt_optimizer, tilt_msgs_py)]
+    old = env.get("PYTHONPATH", "")
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(roots + ([old] if old else [])))
+    return env
 
 
 def _node_command(pkg: str, exe: str, ros_args: list[str]) -> list[str]:

@@ -7,6 +7,8 @@ Services
     (``options_json``) are run_case's keyword overrides: samples, particles, generations,
     step, random_draws, baselines, figures, write, record, force.
 Topics (published)
+    ``run_config`` (tilt_interfaces/msg/RunConfig): at the start of every run (request
+    and model client settings as JSON).
     ``optimizer_progress`` (tilt_interfaces/msg/OptimizerProgress): every generation.
     ``run_result`` (tilt_interfaces/msg/RunResult): at the end of every run.
 Parameters
@@ -37,7 +39,7 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
-from tilt_interfaces.msg import OptimizerProgress, RunResult
+from tilt_interfaces.msg import OptimizerProgress, RunConfig, RunResult
 from tilt_interfaces.srv import RunCase
 
 from tilt_msgs_py import conversions as cv
@@ -90,6 +92,7 @@ class OptimizerNode(Node):
         self.declare_parameter("out_dir", "", ParameterDescriptor(
             description="parent folder of run folders ('' = run_case's default runs/)"))
         self.progress_pub = self.create_publisher(OptimizerProgress, "optimizer_progress", 100)
+        self.config_pub = self.create_publisher(RunConfig, "run_config", 10)
         self.result_pub = self.create_publisher(RunResult, "run_result", 10)
         self._run_lock = threading.Lock()
         self.srv = self.create_service(RunCase, "run_case", self._on_run_case,
@@ -174,6 +177,11 @@ class OptimizerNode(Node):
             model = self.make_model(case)
         except Exception as exc:  # noqa: BLE001
             return self._fail(resp, f"cannot create the model client: {exc}")
+        self.config_pub.publish(cv.json_message(RunConfig, _clean({
+            "case": case.name, "seed": seed, "options": options, "out_dir": out_dir,
+            "model_plant": model.plant_name, "model_services": model.service_names,
+            "model_timeout_s": model.timeout, "model_retries": model.retries,
+        })))
         try:
             report = run_case(case, seed=seed, model=model, out_dir=out_dir,
                               progress=self._progress(case.name, seed, model), **options)

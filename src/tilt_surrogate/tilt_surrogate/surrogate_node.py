@@ -21,7 +21,6 @@ All logic is in tilt_surrogate's cores (rbf.py, inverse.py); this node translate
 """
 from __future__ import annotations
 
-import inspect
 import os
 import threading
 
@@ -177,27 +176,13 @@ class SurrogateNode(Node):
             b[:, 0] = lower
         if upper is not None and len(upper):
             b[:, 1] = upper
-        kwargs = dict(state=S, state_names=list(state_names), wanted=W, wanted_names=list(wanted_names),
-                      free_inputs=free, bounds=b, x0=x0)
-        sig = inspect.signature(core)
-        accepts_all = any(p.kind == p.VAR_KEYWORD for p in sig.parameters.values())
-        kwargs = {k: v for k, v in kwargs.items() if accepts_all or k in sig.parameters}
-        res = core(net, **kwargs)
-        get = res.get if isinstance(res, dict) else (lambda k, d=None: getattr(res, k, d))
+        res = core(net, S, W, state_names=list(state_names), wanted_names=list(wanted_names),
+                   free_inputs=free, bounds=b, x0=x0)
         n = W.shape[0]
-        U = np.asarray(get("controls", get("x")), dtype=float).reshape(n, len(free))
-        sat = get("saturated")
-        sat = np.asarray(sat, dtype=bool).reshape(n, len(free)) if sat is not None else (
-            np.isclose(U, b[:, 0]) | np.isclose(U, b[:, 1]))
-        resid = get("residual")
-        if resid is None:
-            full = np.zeros((n, len(names)))
-            full[:, [names.index(m) for m in state_names]] = S
-            full[:, [names.index(m) for m in free]] = U
-            resid = net.predict(full)[:, [net.output_names.index(m) for m in wanted_names]] - W
-        resid = np.asarray(resid, dtype=float).reshape(n, len(wanted_names))
-        conv = get("converged", get("success"))
-        conv = np.asarray(conv, dtype=bool).reshape(n) if conv is not None else np.ones(n, bool)
+        U = np.asarray(res.controls, dtype=float).reshape(n, len(free))
+        sat = np.asarray(res.saturated, dtype=bool).reshape(n, len(free))
+        resid = np.asarray(res.residual, dtype=float).reshape(n, len(wanted_names))
+        conv = np.asarray(res.converged, dtype=bool).reshape(n)
         return {"free": free, "controls": U, "saturated": sat, "residual": resid, "converged": conv}
 
     def _on_inverse(self, req, resp):

@@ -76,7 +76,9 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     beta_MBC and in [lambda0, lambda1c, lambda1s]; the radial integral is done with 3
     Gauss points over [r0, r1] (exact for the polynomial integrand) and the azimuthal
     harmonic balance over the K stations (exact up to harmonic K-1).  Returns
-    (beta_base (M,2), B (M,2,3)) with [beta1c, beta1s] = beta_base + B @ lambda.
+    (beta_base (M,2), B (M,2,3)) with [beta1c, beta1s] = beta_base + B @ lambda, and the
+    same linear-aerodynamics [C_T, C_Ls, C_Mc] = c0 + Cl @ lambda (flapping included),
+    which gives the inflow iteration its starting point.
     """
     c = grid.cos[None, :, None]
     s = grid.sin[None, :, None]
@@ -87,10 +89,10 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
           + theta1c[:, None, None] * c + theta1s[:, None, None] * s)
     uP0 = mz + r * (p_bar[:, None, None] * s + q_bar[:, None, None] * c) + BETA0 * (my * s - mx * c)
     wr = grid.w_f * grid.r_f  # flap moment arm r in the integral of eq. (6)
-    F_theta = _project(uT * uT * th + uT * uP0, wr, grid)  # (M, 2)
-    G = np.stack([_project(-uT, wr, grid),
-                  _project(-uT * r * c, wr, grid),
-                  _project(-uT * r * s, wr, grid)], axis=2)  # (M, 2, 3): d/d lambda
+    f0 = uT * uT * th + uT * uP0
+    fl = (-uT, -uT * r * c, -uT * r * s)  # d integrand / d [lambda0, lambda1c, lambda1s]
+    F_theta = _project(f0, wr, grid)  # (M, 2)
+    G = np.stack([_project(f, wr, grid) for f in fl], axis=2)  # (M, 2, 3): d/d lambda
     inplane = my * s - mx * c  # d u_P / d beta (in-plane wind along the flapped blade)
     f1 = -KP * uT * uT * c + uT * (r * s + c * inplane)  # coefficient of beta1c
     f2 = -KP * uT * uT * s + uT * (-r * c + s * inplane)  # coefficient of beta1s
@@ -109,7 +111,18 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     rhs = np.stack([2.0 * p_bar, -2.0 * q_bar], axis=1) + h * F_theta  # gyroscopic + aero
     beta_base = np.einsum("mij,mj->mi", inv, rhs)
     B = h * np.einsum("mij,mjk->mik", inv, G)
-    return beta_base, B
+    # linear-aero loads: C_T from the mean of the integrand (weight w), the lift moments
+    # from the harmonics of eq. (6)'s integrand: C_Mc = sigma a/4 F_c, C_Ls = sigma a/4 F_s
+    wf = grid.w_f
+    mean0 = (f0 @ wf).mean(axis=1)
+    meanl = np.stack([(f @ wf).mean(axis=1) for f in fl], axis=1)  # (M, 3)
+    meanb = np.stack([(f1 @ wf).mean(axis=1), (f2 @ wf).mean(axis=1)], axis=1)  # (M, 2)
+    kT, kM = 0.5 * SIGMA * A0, 0.25 * SIGMA * A0
+    F0 = F_theta + np.einsum("mij,mj->mi", A, beta_base)
+    FL = G + np.einsum("mij,mjk->mik", A, B)
+    c0 = np.stack([kT * (mean0 + np.sum(meanb * beta_base, axis=1)), kM * F0[:, 1], kM * F0[:, 0]], axis=1)
+    Cl = np.stack([kT * (meanl + np.einsum("mi,mij->mj", meanb, B)), kM * FL[:, 1], kM * FL[:, 0]], axis=1)
+    return beta_base, B, c0, Cl
 
 
 def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRID, Bl=None):
@@ -273,19 +286,30 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     come back with ``converged=False``.
     """
     M = st["theta0"].shape[0]
-    beta_base, Bl = flapping_coefficients(st["mu_x"], st["mu_y"], st["mu_z"], st["p_bar"],
+    beta_base, Bl, c0, Cl = flapping_coefficients(st["mu_x"], st["mu_y"], st["mu_z"], st["p_bar"],
                                           st["q_bar"], st["r_bar"], st["theta0"],
                                           st["theta1c"], st["theta1s"], grid)
+    # starting inflow: the same quasi-steady Pitt-Peters equations solved with the
+    # linear-aerodynamics loads (affine in lambda), a few O(M) Newton iterations
     lam = np.zeros((M, 3))
     lam[:, 0] = _initial_lambda0(st)
+    eye = np.eye(3)[None]
+    eps = 1e-7
+    for _ in range(6):
+        Cx = c0 + np.einsum("mij,mj->mi", Cl, lam)
+        Lm = pitt_peters_matrix(st, lam[:, 0])
+        dLm = (pitt_peters_matrix(st, lam[:, 0] + eps) - Lm) / eps
+        R = lam - np.einsum("mij,mj->mi", Lm, Cx)
+        J = eye - np.einsum("mij,mjk->mik", Lm, Cl)
+        J[:, :, 0] -= np.einsum("mij,mj->mi", dLm, Cx)
+        dx = np.linalg.solve(J, R[:, :, None])[:, :, 0]
+        lam = lam - np.clip(np.where(np.isfinite(dx), dx, 0.0), -0.05, 0.05)
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
     lam_out = np.full((M, 3), np.nan)
     beta_out = np.full((M, 2), np.nan)
     active = np.arange(M)
-    eye = np.eye(3)[None]
-    eps = 1e-7
     for it in range(max_iter):
         if active.size == 0:
             break

@@ -211,13 +211,45 @@ def trim_sweep(nacelle_deg: float, airspeeds_mps, **opts) -> list[TrimResult]:
 
 
 def corridor(nacelle_deg: float, v_lo: float = 0.0, v_hi: float = 140.0, step: float = 2.5,
-             require_unstalled_wing: bool = True) -> dict:
-    """Lowest and highest airspeed that trims (and, by default, with the wing unstalled,
-    the paper's lower-boundary criterion).  No power limit is modelled (as in the paper)."""
+             refine_mps: float = 0.1) -> dict:
+    """The conversion corridor this model gives at one nacelle angle.
+
+    Sweeps level-flight trims from ``v_lo`` to ``v_hi``; reports the lowest and highest
+    airspeed that trims (the lowest refined by bisection to ``refine_mps``), the speeds
+    where the trimmed wing is past its stall angle, and ``min_unstalled_airspeed_mps``:
+    the lowest speed from which every trim up to the top has an unstalled wing (the
+    paper's lower boundary is the fixed-wing stall).  No power limit is modelled (the
+    paper picks its upper boundary by hand for the same reason).
+    """
     speeds = np.arange(v_lo, v_hi + 1e-9, step)
     res = trim_sweep(nacelle_deg, speeds)
-    good = [r.airspeed_mps for r in res if r.converged
-            and (not require_unstalled_wing or not r.diagnostics["wing_stalled"])]
-    return {"nacelle_deg": nacelle_deg, "min_airspeed_mps": min(good) if good else None,
-            "max_airspeed_mps": max(good) if good else None, "step_mps": step,
-            "trims": res}
+    conv = [r for r in res if r.converged]
+    out = {"nacelle_deg": nacelle_deg, "step_mps": step, "trims": res,
+           "min_airspeed_mps": None, "max_airspeed_mps": None,
+           "wing_stalled_at_mps": [], "min_unstalled_airspeed_mps": None}
+    if not conv:
+        return out
+    out["max_airspeed_mps"] = conv[-1].airspeed_mps
+    lo_ok = conv[0]
+    i = res.index(lo_ok)
+    if i > 0:  # bisection between the last failure and the first success
+        a, b, guess = res[i - 1].airspeed_mps, lo_ok.airspeed_mps, lo_ok
+        while b - a > refine_mps:
+            mid = 0.5 * (a + b)
+            g = guess.inputs
+            r = trim(mid, nacelle_deg, guess=[g[9], g[12], math.degrees(g[4]), g[10], g[11], g[13]])
+            if r.converged:
+                b, guess = mid, r
+            else:
+                a = mid
+        out["min_airspeed_mps"] = b
+    else:
+        out["min_airspeed_mps"] = lo_ok.airspeed_mps
+    stalled = [r.airspeed_mps for r in conv if r.diagnostics["wing_stalled"]]
+    out["wing_stalled_at_mps"] = stalled
+    if not stalled:
+        out["min_unstalled_airspeed_mps"] = out["min_airspeed_mps"]
+    else:
+        above = [r for r in conv if r.airspeed_mps > max(stalled)]
+        out["min_unstalled_airspeed_mps"] = above[0].airspeed_mps if above else None
+    return out
