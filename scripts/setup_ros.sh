@@ -160,6 +160,9 @@ else
   fi
   [ $FORCE = 1 ] && rm -rf "$BUILD"
   mkdir -p "$BUILD"
+  # the stamp gets the time the build started: a source edited during the build is
+  # newer than it, so the next run builds again
+  touch "$BUILD/.started"
   say "configuring src/tilt_interfaces (build dir ${BUILD#$REPO/}, prefix $VENV)"
   "$CMAKE" -S "$SRC" -B "$BUILD" \
       -DCMAKE_BUILD_TYPE=Release \
@@ -179,7 +182,7 @@ else
     || { tail -30 "$BUILD/install.log" >&2; die "install failed (full log: $BUILD/install.log)"; }
   "$PY" -c 'from tilt_interfaces.srv import EvaluateModel; from tilt_interfaces.msg import ModelBatch' \
     || die "tilt_interfaces installed but cannot be imported from $PY"
-  touch "$BUILD_STAMP"
+  touch -r "$BUILD/.started" "$BUILD_STAMP"
   say "tilt_interfaces installed ($(elapsed))"
 fi
 

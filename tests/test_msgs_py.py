@@ -69,6 +69,25 @@ def test_msgdef_format():
     assert "builtin_interfaces/Time stamp" in defs.msgdef("std_msgs/msg/Header")
 
 
+def test_service_event_definition():
+    """pkg/srv/S_Event (service introspection, rosbag2's service recording) is available.
+
+    (mcap-ros2-support 0.6's vendored parser rejects '_Event' type names, so this is for
+    rosbag2/rosbags tooling; the recorder uses the Request/Response messages.)
+    """
+    text = defs.msgdef("tilt_interfaces/srv/EvaluateModel_Event")
+    assert text.startswith("service_msgs/ServiceEventInfo info\nEvaluateModel_Request[<=1] request\n")
+    heads = [line for line in text.splitlines() if line.startswith("MSG: ")]
+    assert heads == ["MSG: service_msgs/ServiceEventInfo", "MSG: builtin_interfaces/Time",
+                     "MSG: tilt_interfaces/EvaluateModel_Request", "MSG: tilt_interfaces/EvaluateModel_Response"]
+    f = defs.fields("tilt_interfaces/srv/EvaluateModel_Event")
+    assert [(x.name, x.type, x.array) for x in f] == [
+        ("info", "service_msgs/msg/ServiceEventInfo", None),
+        ("request", "tilt_interfaces/srv/EvaluateModel_Request", "<=1"),
+        ("response", "tilt_interfaces/srv/EvaluateModel_Response", "<=1"),
+    ]
+
+
 def test_source_tree_and_installed_agree():
     src = ros_env.REPO / "src" / "tilt_interfaces"
     d = defs.interface_dir()

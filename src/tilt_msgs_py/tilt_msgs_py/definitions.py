@@ -14,7 +14,8 @@ the running Python's prefix) or, when the package is not installed, from the sou
 
 Type names may be given as ``pkg/msg/Type``, ``pkg/srv/Type_Request`` or ``pkg/Type``.
 A service ``pkg/srv/S`` is seen as its two messages ``pkg/srv/S_Request`` and
-``pkg/srv/S_Response`` (how services are recorded). ``std_msgs/Header``,
+``pkg/srv/S_Response`` (how services are recorded), plus ``pkg/srv/S_Event`` (what
+service introspection publishes and rosbag2 records). ``std_msgs/Header``,
 ``builtin_interfaces/Time`` and ``builtin_interfaces/Duration`` are embedded, so no ROS
 install is needed for them; any other foreign type is looked up in an installed ROS prefix.
 """
@@ -78,6 +79,29 @@ int32 sec
 # The time -1.7 seconds is represented as {sec: -2, nanosec: 3e8}
 # The time 1.7 seconds is represented as {sec: 1, nanosec: 7e8}
 uint32 nanosec
+""",
+    "service_msgs/msg/ServiceEventInfo": """\
+uint8 REQUEST_SENT = 0
+uint8 REQUEST_RECEIVED = 1
+uint8 RESPONSE_SENT = 2
+uint8 RESPONSE_RECEIVED = 3
+
+# The type of event this message represents
+uint8 event_type
+
+# Timestamp for when the event occurred (sent or received time)
+builtin_interfaces/Time stamp
+
+# Unique identifier for the client that sent the service request
+# Note, this is only unique for the current session.
+# The size here has to match the size of rmw_dds_common/msg/Gid,
+# but unfortunately we cannot use that message directly due to a
+# circular dependency.
+char[16] client_gid
+
+# Sequence number for the request
+# Combined with the client ID, this creates a unique ID for the service transaction
+int64 sequence_number
 """,
     "builtin_interfaces/msg/Duration": """\
 # Duration defines a period between two time points.
@@ -179,7 +203,7 @@ def normalize(type_name: str, package: str | None = None) -> str:
         raise DefinitionError(f"{type_name!r} is not a message type name (want pkg/msg/Type)")
     pkg, kind, base = m.groups()
     if kind is None:
-        kind = "srv" if re.search(r"_(Request|Response)$", base) else "msg"
+        kind = "srv" if re.search(r"_(Request|Response|Event)$", base) else "msg"
     return f"{pkg}/{kind}/{base}"
 
 
@@ -219,13 +243,16 @@ def text(type_name: str) -> str:
             if p.is_file():
                 return p.read_text()
         else:
-            m = re.match(r"^(.*)_(Request|Response)$", base)
+            m = re.match(r"^(.*)_(Request|Response|Event)$", base)
             if not m:
                 raise DefinitionError(
-                    f"{type_name!r}: a service type must be named pkg/srv/Name_Request or _Response"
+                    f"{type_name!r}: a service type must be named pkg/srv/Name_Request, _Response or _Event"
                 )
             p = share / "srv" / f"{m.group(1)}.srv"
             if p.is_file():
+                if m.group(2) == "Event":  # what service introspection (and rosbag2) records
+                    return (f"service_msgs/ServiceEventInfo info\n"
+                            f"{m.group(1)}_Request[<=1] request\n{m.group(1)}_Response[<=1] response\n")
                 req, resp = _srv_parts(pkg, m.group(1), str(p))
                 return req if m.group(2) == "Request" else resp
     where = ", ".join(str(s) for s in shares) or "(no ROS prefix found)"
@@ -242,7 +269,10 @@ def _resolve(type_token: str, package: str) -> str:
     base = re.sub(r"<=\d+$", "", type_token)  # string<=10 -> string
     if base in PRIMITIVES:
         return base
-    return normalize(base if "/" in base else f"{package}/msg/{base}", package)
+    if "/" not in base:
+        kind = "srv" if re.search(r"_(Request|Response|Event)$", base) else "msg"
+        base = f"{package}/{kind}/{base}"
+    return normalize(base, package)
 
 
 def fields(type_name: str) -> list[Field]:

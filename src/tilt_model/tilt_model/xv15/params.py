@@ -92,7 +92,7 @@ BLADE_CLMAX = 1.4  # [ASM] smooth saturation of cl (NACA 64-series maximum lift,
 N_AZIMUTH = 12  # K azimuth stations per revolution (eq. 1)
 N_RADIAL = 6  # radial elements: Gauss-Legendre points between r0 and r1 (eq. 1)
 N_RADIAL_FLAP = 3  # Gauss points for the linear-aero flap integral of eq. (6): exact
-INFLOW_TOL = 1e-10  # convergence of [lambda0, lambda1s, lambda1c] (max abs change)
+INFLOW_TOL = 1e-8  # convergence of [lambda0, lambda1s, lambda1c] (max abs change)
 INFLOW_MAX_ITER = 30  # bounded iteration count; points still moving are reported ok=False
 
 # --- wing (eqs. 10-12) --------------------------------------------------------------

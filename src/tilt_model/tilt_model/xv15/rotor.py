@@ -19,6 +19,8 @@ Velocities at a blade element (small flap angles, as in eq. 6):
 """
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from . import params as P
@@ -43,12 +45,25 @@ class RotorGrid:
 
         self.r, self.w = gauss(n_radial)
         self.wr = self.w * self.r
+        self.W = np.stack([self.w, self.wr, self.wr * self.r], axis=1)  # (J, 3)
         self.r_f, self.w_f = gauss(n_radial_flap)
         self.twist = P.TWIST_RAD * (self.r - 0.75)  # linear twist about the 0.75R reference
         self.twist_f = P.TWIST_RAD * (self.r_f - 0.75)
 
 
 GRID = RotorGrid()
+_TLS = threading.local()
+
+
+def _workspace(m, K, J):
+    """Per-thread scratch arrays (M, K, J) for the blade element pass (no fresh
+    allocations per pass: large temporaries would be mmapped and page-faulted each time)."""
+    key = (K, J)
+    ws = getattr(_TLS, "ws", None)
+    if ws is None or ws[0] != key or ws[1] < m:
+        cap = max(m, 512)
+        _TLS.ws = ws = (key, cap, [np.empty((cap, K, J)) for _ in range(12)])
+    return [b[:m] for b in ws[2]]
 
 #: rotor constants
 SIGMA = P.SOLIDITY
@@ -110,7 +125,7 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     inv[:, 1, 0] = -Pm[:, 1, 0] / det
     rhs = np.stack([2.0 * p_bar, -2.0 * q_bar], axis=1) + h * F_theta  # gyroscopic + aero
     beta_base = np.einsum("mij,mj->mi", inv, rhs)
-    B = h * np.einsum("mij,mjk->mik", inv, G)
+    B = h * (inv @ G)
     # linear-aero loads: C_T from the mean of the integrand (weight w), the lift moments
     # from the harmonics of eq. (6)'s integrand: C_Mc = sigma a/4 F_c, C_Ls = sigma a/4 F_s
     wf = grid.w_f
@@ -119,7 +134,7 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     meanb = np.stack([(f1 @ wf).mean(axis=1), (f2 @ wf).mean(axis=1)], axis=1)  # (M, 2)
     kT, kM = 0.5 * SIGMA * A0, 0.25 * SIGMA * A0
     F0 = F_theta + np.einsum("mij,mj->mi", A, beta_base)
-    FL = G + np.einsum("mij,mjk->mik", A, B)
+    FL = G + (A @ B)
     c0 = np.stack([kT * (mean0 + np.sum(meanb * beta_base, axis=1)), kM * F0[:, 1], kM * F0[:, 0]], axis=1)
     Cl = np.stack([kT * (meanl + np.einsum("mi,mij->mj", meanb, B)), kM * FL[:, 1], kM * FL[:, 0]], axis=1)
     return beta_base, B, c0, Cl
@@ -147,52 +162,67 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     A_k = st["mu_z"][:, None] - lam[:, 0:1] + beta_k * inpl
     B_k = (st["p_bar"][:, None] * s + st["q_bar"][:, None] * c
            - lam[:, 1:2] * c - lam[:, 2:3] * s - dbeta_k)
+    m, K, J = lam.shape[0], grid.K, grid.r.size
+    ws = _workspace(m, K, J)
+    uT, uP, U2, U, alpha, x, y4, cl, cd, fp, t1, t2 = ws
     r = grid.r[None, None, :]
-    uT = r * (1.0 - st["r_bar"][:, None, None]) + (mx * s + my * c)[:, :, None]
-    uP = r * B_k[:, :, None]
+    np.add((r * (1.0 - st["r_bar"][:, None, None])), (mx * s + my * c)[:, :, None], out=uT)
+    np.multiply(r, B_k[:, :, None], out=uP)
     uP += A_k[:, :, None]
-    U2 = uT * uT
-    U2 += uP * uP
-    U = np.sqrt(U2)
-    alpha = np.arctan2(uP, uT)
-    alpha += th_k[:, :, None]
-    alpha += grid.twist[None, None, :]
+    np.multiply(uT, uT, out=U2)
+    np.multiply(uP, uP, out=t1)
+    U2 += t1
+    np.sqrt(U2, out=U)
+    np.arctan2(uP, uT, out=alpha)
+    np.add(th_k[:, :, None], grid.twist[None, None, :], out=t1)
+    alpha += t1
     # blade section: linear lift a0 alpha with a smooth stall, cl = x / (1 + (x/x_s)^4),
     # x = a0 alpha, whose peak is CLMAX (x_s = CLMAX / 0.5699), and a parabolic drag polar
-    x = A0 * alpha
-    y4 = x * (1.0 / _XS)
+    np.multiply(alpha, A0, out=x)
+    np.multiply(x, 1.0 / _XS, out=y4)
     y4 *= y4
     y4 *= y4
     y4 += 1.0  # 1 + (x/x_s)^4
-    cl = x / y4
-    cd = alpha * alpha
+    np.divide(x, y4, out=cl)
+    np.multiply(alpha, alpha, out=cd)
     cd *= P.BLADE_CD2
     cd += P.BLADE_CD0
-    fp = cl * uT
-    fp += cd * uP
+    np.multiply(cl, uT, out=fp)
+    np.multiply(cd, uP, out=t1)
+    fp += t1
     fp *= U  # eq. (2): dF_p / (1/2 rho c (Omega R)^2)
     cosb = np.cos(beta_k)
     k = SIGMA / (2.0 * grid.K)
-    fp_w = fp @ grid.w  # (M, K) radial integral
-    fp_wr = fp @ grid.wr
+    FW = fp @ grid.W  # (M, K, 3) radial integrals with weights w, w r, w r^2
+    fp_w, fp_wr = FW[:, :, 0], FW[:, :, 1]
     out = {
         "C_T": k * np.sum(fp_w * cosb, axis=1),  # eq. (1) T
         "C_Ls": k * np.sum(fp_wr * s, axis=1),  # lift moment, sin psi side
         "C_Mc": k * np.sum(fp_wr * c, axis=1),  # lift moment, cos psi side
     }
     if Bl is not None:
-        # h = d fp / d alpha, g = d fp / d u_P (with theta held)
-        dcl = (4.0 - 3.0 * y4) / (y4 * y4)  # d cl / d x = (1 - 3 (x/x_s)^4) / (1 + (x/x_s)^4)^2
-        dcl *= A0
-        h = dcl * uT
-        h += (2.0 * P.BLADE_CD2) * alpha * uP
+        # h = d fp / d alpha, g = d fp / d u_P (with theta held), in the buffers x, y4, t1, t2
+        h, g = t2, x
+        # d cl / d x = (1 - 3 (x/x_s)^4) / (1 + (x/x_s)^4)^2 = (4 - 3 y4) / y4^2
+        np.multiply(y4, -3.0 * A0, out=t1)
+        t1 += 4.0 * A0
+        t1 /= y4
+        t1 /= y4
+        np.multiply(t1, uT, out=h)
+        np.multiply(alpha, uP, out=t1)
+        t1 *= 2.0 * P.BLADE_CD2
+        h += t1
         h *= U
-        g = fp * uP
+        np.multiply(fp, uP, out=g)
+        np.multiply(h, uT, out=t1)
+        g += t1
         g /= U2
-        g += U * cd
-        g += h * uT / U2
-        G0, G1, G2 = g @ grid.w, g @ grid.wr, g @ (grid.wr * grid.r)
-        H0, H1 = h @ grid.w, h @ grid.wr
+        np.multiply(U, cd, out=t1)
+        g += t1
+        GW = g @ grid.W
+        HW = h @ grid.W
+        G0, G1, G2 = GW[:, :, 0], GW[:, :, 1], GW[:, :, 2]
+        H0, H1 = HW[:, :, 0], HW[:, :, 1]
         dC = np.empty((lam.shape[0], 3, 3))
         for j in range(3):
             db = Bl[:, 0, j:j + 1] * c + Bl[:, 1, j:j + 1] * s  # d beta_k / d lambda_j
@@ -206,14 +236,17 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
             dC[:, 2, j] = k * np.sum(c * m1, axis=1)
         out["dC"] = dC
     if final:
-        ft = cd * uT
-        ft -= cl * uP
+        ft = t1
+        np.multiply(cd, uT, out=ft)
+        np.multiply(cl, uP, out=U2)  # U2 no longer needed
+        ft -= U2
         ft *= U  # eq. (2): dF_t
-        ft_w = ft @ grid.w
+        FTW = ft @ grid.W
+        ft_w = FTW[:, :, 0]
         sinb = np.sin(beta_k)
         out["C_H"] = k * np.sum(ft_w * s - fp_w * sinb * c, axis=1)  # eq. (1) H (aft +)
         out["C_S"] = k * np.sum(-ft_w * c - fp_w * sinb * s, axis=1)  # eq. (1) S (right +)
-        out["C_Q"] = k * np.sum((ft @ grid.wr) * cosb, axis=1)  # eq. (1) Q
+        out["C_Q"] = k * np.sum(FTW[:, :, 1] * cosb, axis=1)  # eq. (1) Q
     return out
 
 
@@ -257,13 +290,48 @@ def pitt_peters_matrix(st, lam0):
     return Lm
 
 
+def _solve3(J, R):
+    """Batched 3x3 linear solve J x = R by Cramer's rule (M small systems)."""
+    a, b, c = J[:, 0, 0], J[:, 0, 1], J[:, 0, 2]
+    d, e, f = J[:, 1, 0], J[:, 1, 1], J[:, 1, 2]
+    g, h, i = J[:, 2, 0], J[:, 2, 1], J[:, 2, 2]
+    A_, B_, C_ = e * i - f * h, f * g - d * i, d * h - e * g
+    det = a * A_ + b * B_ + c * C_
+    r0, r1, r2 = R[:, 0], R[:, 1], R[:, 2]
+    x0 = r0 * A_ + r1 * (c * h - b * i) + r2 * (b * f - c * e)
+    x1 = r0 * B_ + r1 * (a * i - c * g) + r2 * (c * d - a * f)
+    x2 = r0 * C_ + r1 * (b * g - a * h) + r2 * (a * e - b * d)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.stack([x0, x1, x2], axis=1) / det[:, None]
+
+
+def _newton_inflow(st, lam, C0, dC, lam_ref, n_iter):
+    """n_iter Newton iterations of lambda = L_nl(lambda0) (C0 + dC (lambda - lam_ref))."""
+    eps = 1e-7
+    x = lam
+    m = x.shape[0]
+    st2 = {k: np.concatenate([st[k], st[k]]) for k in ("mu_x", "mu_y", "mu_z")}
+    eye = np.eye(3)[None]
+    for _ in range(n_iter):
+        Cx = C0 + np.einsum("mij,mj->mi", dC, x - lam_ref)
+        L2 = pitt_peters_matrix(st2, np.concatenate([x[:, 0], x[:, 0] + eps]))
+        Lm = L2[:m]
+        dLm = (L2[m:] - Lm) / eps
+        R = x - np.einsum("mij,mj->mi", Lm, Cx)
+        J = eye - Lm @ dC
+        J[:, :, 0] -= np.einsum("mij,mj->mi", dLm, Cx)
+        dx = _solve3(J, R)
+        x = x - np.clip(np.where(np.isfinite(dx), dx, 0.0), -0.05, 0.05)
+    return x
+
+
 def _initial_lambda0(st):
     """Cheap start: uniform inflow from linear blade theory + momentum theory."""
     mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
     mu2 = mx * mx + my * my
     th = st["theta0"]
     lam0 = np.full_like(th, 0.05)
-    for _ in range(12):
+    for _ in range(8):
         CT = 0.5 * SIGMA * A0 * (th * (1.0 / 3.0 + 0.5 * mu2) + 0.5 * (mz - lam0))
         lt = lam0 - mz
         VT = np.sqrt(mu2 + lt * lt) + 1e-6
@@ -293,17 +361,7 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     # linear-aerodynamics loads (affine in lambda), a few O(M) Newton iterations
     lam = np.zeros((M, 3))
     lam[:, 0] = _initial_lambda0(st)
-    eye = np.eye(3)[None]
-    eps = 1e-7
-    for _ in range(6):
-        Cx = c0 + np.einsum("mij,mj->mi", Cl, lam)
-        Lm = pitt_peters_matrix(st, lam[:, 0])
-        dLm = (pitt_peters_matrix(st, lam[:, 0] + eps) - Lm) / eps
-        R = lam - np.einsum("mij,mj->mi", Lm, Cx)
-        J = eye - np.einsum("mij,mjk->mik", Lm, Cl)
-        J[:, :, 0] -= np.einsum("mij,mj->mi", dLm, Cx)
-        dx = np.linalg.solve(J, R[:, :, None])[:, :, 0]
-        lam = lam - np.clip(np.where(np.isfinite(dx), dx, 0.0), -0.05, 0.05)
+    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), 4)
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
@@ -327,16 +385,7 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
         # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
         # lambda0 (V_T, V, wake angle) kept in a few inner Newton iterations (O(M) each)
-        x = la.copy()
-        for _ in range(3 if it == 0 else 1):
-            Cx = Ck + np.einsum("mij,mj->mi", dC, x - la)
-            Lm = pitt_peters_matrix(sub, x[:, 0])
-            dLm = (pitt_peters_matrix(sub, x[:, 0] + eps) - Lm) / eps
-            R = x - np.einsum("mij,mj->mi", Lm, Cx)
-            J = eye - np.einsum("mij,mjk->mik", Lm, dC)
-            J[:, :, 0] -= np.einsum("mij,mj->mi", dLm, Cx)
-            dx = np.linalg.solve(J, R[:, :, None])[:, :, 0]
-            x = x - np.clip(dx, -0.05, 0.05)
+        x = _newton_inflow(sub, la, Ck, dC, la, 2 if it == 0 else 1)
         step = x - la
         change = np.max(np.abs(step), axis=1)
         finite = np.isfinite(change) & (np.abs(x[:, 0]) < 1.0) & np.isfinite(bet["C_T"])

@@ -109,7 +109,7 @@ def trim(airspeed_mps: float, nacelle_deg: float, *, guess=None, delta_ail_deg: 
     fixed = {"delta_ail": delta_ail_deg, "delta_ele": delta_ele_deg, "delta_rud": delta_rud_deg,
              "gearing": float(elevator_gearing)}
     lo, hi = _bounds()
-    h = np.array([1e-5, 1e-5, 1e-5, 1e-5, 1e-5, 1e-5])
+    h = np.full(6, 1e-4)  # deg (theta in deg): central differences
     failed = {"bad": False}
 
     def fun_and_jac(z):
