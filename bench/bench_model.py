@@ -7,7 +7,8 @@ Two sets of 10,000 points: "cases" -- the paper's sampling domains (section 4: n
 delta_ele and delta_lon; section 4.3: w, q, delta_lon at u = 59 m/s), everything else
 at the corridor trims -- and "envelope", uniform over the plant's whole input box.
 The baseline is a plain Python loop calling the same plant one point at a time, over a
-subset (``--loop`` points) and scaled.  Both run in this process, on this machine.
+random subset (``--loop`` points) and scaled.  Both run in this process, on this
+machine; each figure is the best of a few repeats (the batch of 3, the loop of 2).
 """
 from __future__ import annotations
 
@@ -60,11 +61,13 @@ def bench(plant, X, n_loop, repeats=3):
         t0 = time.perf_counter()
         res = plant.evaluate_batch(X)
         best = min(best, time.perf_counter() - t0)
-    sub = X[:n_loop]
-    t0 = time.perf_counter()
-    for i in range(sub.shape[0]):
-        plant.evaluate_batch(sub[i:i + 1])
-    t_loop = (time.perf_counter() - t0) / sub.shape[0] * X.shape[0]
+    sub = X[np.random.default_rng(7).choice(X.shape[0], n_loop, replace=False)]
+    t_loop = np.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        for i in range(sub.shape[0]):
+            plant.evaluate_batch(sub[i:i + 1])
+        t_loop = min(t_loop, (time.perf_counter() - t0) / sub.shape[0] * X.shape[0])
     return X.shape[0] / best, X.shape[0] / t_loop, float(res.ok.mean())
 
 
@@ -72,7 +75,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--loop", type=int, default=200)
-    ap.add_argument("--threads", type=int, default=None, help="worker threads (default: cores, max 4)")
+    ap.add_argument("--threads", type=int, default=None, help="worker threads (default 1)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     plant = XV15Plant(threads=args.threads)

@@ -118,3 +118,37 @@ def test_elevator_authority_grows_with_dynamic_pressure_at_70deg(plant, sweep70)
     qbar = 0.5 * P.RHO_KGM3 * np.array(SPEEDS_70) ** 2
     ratio = np.abs(d) / qbar  # roughly proportional to dynamic pressure
     assert ratio.max() / ratio.min() < 1.3
+
+
+# --- command line (tilt_model.cli) -------------------------------------------------------
+def test_cli_trim_json(capsys):
+    import json
+
+    from tilt_model.cli import main
+    assert main(["trim", "--nacelle-deg", "30", "--airspeed-mps", "60", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    for k in ("converged", "residual", "controls", "attitude", "state"):
+        assert k in d
+    assert d["converged"] and d["residual"] < 1e-6
+
+
+@pytest.mark.parametrize("argv", [
+    ["trim", "--nacelle-deg", "95", "--airspeed-mps", "60"],
+    ["trim", "--nacelle-deg", "30"],
+    ["field", "--x", "nonsense"],
+    ["field", "--output", "z_dot"],
+])
+def test_cli_bad_arguments_exit_2(argv, capsys):
+    from tilt_model.cli import main
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) >= 1 and "error" in err[-1]
+
+
+def test_cli_field_writes_csv_and_png(tmp_path, capsys):
+    from tilt_model.cli import main
+    csv, png = tmp_path / "f.csv", tmp_path / "f.png"
+    assert main(["field", "--nx", "4", "--ny", "3", "--csv", str(csv), "--png", str(png)]) == 0
+    rows = csv.read_text().strip().splitlines()
+    assert rows[0] == "airspeed,delta_lon,q_dot,ok" and len(rows) == 13
+    assert png.stat().st_size > 1000

@@ -34,9 +34,35 @@ def _check_trim_args(nac, V):
         raise CliError(f"--airspeed-mps must be within 0..140 m/s, got {V}")
 
 
+def cmd_corridor(args) -> int:
+    from .xv15.trim import paper_corridor_sweep
+    print("trimming hover and the paper's corridor (nacelle 30 deg 37.9-79.6 m/s, "
+          "70 deg 64-90 m/s, every 5 m/s)", file=sys.stderr)
+    res = paper_corridor_sweep()
+    if args.json:
+        print(json.dumps([r.to_dict() for r in res], indent=2))
+    else:
+        print(f"{'nacelle':>7} {'V m/s':>6} {'conv':>5} {'residual':>9} {'col':>6} {'lon':>6} "
+              f"{'ele':>6} {'theta':>6} {'alpha_w':>7} {'P kW':>6}")
+        for r in res:
+            d = r.diagnostics
+            print(f"{r.nacelle_deg:7.0f} {r.airspeed_mps:6.1f} {str(r.converged):>5} {r.residual:9.1e} "
+                  f"{r.controls['delta_col']:6.2f} {r.controls['delta_lon']:6.2f} "
+                  f"{r.controls['delta_ele']:6.2f} {r.attitude['theta_deg']:6.2f} "
+                  f"{d['alpha_wing_deg']:7.2f} {d['power_total_kW']:6.0f}")
+    bad = [r for r in res if not r.converged]
+    for r in bad:
+        print(f"tiltrotor: {r.message}", file=sys.stderr)
+    return EXIT_NO_TRIM if bad else EXIT_OK
+
+
 def cmd_trim(args) -> int:
     from .xv15 import trim
+    if args.corridor:
+        return cmd_corridor(args)
     try:
+        if args.nacelle_deg is None or args.airspeed_mps is None:
+            raise CliError("trim needs --nacelle-deg and --airspeed-mps (or --corridor)")
         _check_trim_args(args.nacelle_deg, args.airspeed_mps)
         print(f"trimming: level flight {args.airspeed_mps:g} m/s, nacelle {args.nacelle_deg:g} deg",
               file=sys.stderr)
@@ -146,8 +172,10 @@ def register(subparsers) -> None:
     """Add ``trim`` and ``field`` to an argparse subparsers object."""
     p = subparsers.add_parser("trim", help="trim the XV-15 for level flight",
                               description="Trim the XV-15 model for level flight.")
-    p.add_argument("--nacelle-deg", type=float, required=True, help="nacelle angle, 0 helicopter .. 90 airplane")
-    p.add_argument("--airspeed-mps", type=float, required=True, help="airspeed, m/s")
+    p.add_argument("--nacelle-deg", type=float, help="nacelle angle, 0 helicopter .. 90 airplane")
+    p.add_argument("--airspeed-mps", type=float, help="airspeed, m/s")
+    p.add_argument("--corridor", action="store_true",
+                   help="instead: trim hover and the paper's corridor ranges every 5 m/s")
     p.add_argument("--elevator-gearing", type=float, default=None,
                    help="elevator deg per deg of longitudinal cyclic in trim (default 25/15)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -158,7 +186,8 @@ def register(subparsers) -> None:
                                           "(like the paper's Figure 18); writes CSV and PNG.")
     f.add_argument("--nacelle-deg", type=float, default=30.0)
     f.add_argument("--airspeed-mps", type=float, default=60.0, help="trim airspeed the other inputs are held at")
-    f.add_argument("--x", default="u", help="first input (or 'airspeed'), default u")
+    f.add_argument("--x", default="airspeed",
+                   help="first input, or airspeed (u, v, w scaled at the trim angle of attack; default)")
     f.add_argument("--x-range", type=float, nargs=2, default=(37.9, 79.6), metavar=("LO", "HI"))
     f.add_argument("--y", default="delta_lon", help="second input, default delta_lon")
     f.add_argument("--y-range", type=float, nargs=2, default=(-15.0, 15.0), metavar=("LO", "HI"))

@@ -41,6 +41,7 @@ class Case:
     assumptions: tuple[str, ...] = ()
     paper: dict = field(default_factory=dict)  # the paper's figures for this case, where given
     simulation: dict | None = None  # time-response settings, where the case has one
+    output_weights: str | None = None  # None: the paper's plain sum over outputs; "variance": normalized
 
     def plant(self) -> Plant:
         return self.make_plant()
@@ -58,6 +59,7 @@ class Case:
             "assumptions": list(self.assumptions),
             "paper": dict(self.paper),
             "simulation": self.simulation,
+            "output_weights": self.output_weights,
         }
 
 

@@ -64,6 +64,7 @@ class PatternScore:
     mse: float  # on the validation grid, summed over outputs
     test_mse: float  # on the independent random test set
     grid_prediction: np.ndarray  # (G, k)
+    mse_per_output: list | None = None  # plain grid MSE of each output (unweighted)
 
 
 class PatternProblem:
@@ -83,10 +84,14 @@ class PatternProblem:
         Size of the independent uniform-random test set.
     test_seed : int
         Seed of the test set (independent of the optimizer's seed).
+    output_weights : None, "variance" or (k,) array
+        Weights of the outputs in the summed MSE. None: 1 for every output (the paper's
+        plain sum). "variance": 1 / (variance of that output on the validation grid), so
+        outputs in different units (m/s^2 and rad/s^2) count alike.
     """
 
     def __init__(self, plant: Plant, n_samples: int, grid_shape, *, network: NetworkSettings | None = None,
-                 n_test: int = 1000, test_seed: int = 20240531):
+                 n_test: int = 1000, test_seed: int = 20240531, output_weights=None):
         self.plant = plant
         self.bounds = plant.bounds
         self.d = plant.input_dim
@@ -113,6 +118,15 @@ class PatternProblem:
         mesh = np.meshgrid(*self.grid_axes, indexing="ij")
         self.grid = np.stack([m.ravel() for m in mesh], axis=1)
         self.grid_truth = plant.evaluate(self.grid)
+        if output_weights is None:
+            self.output_weights = np.ones(self.k)
+        elif isinstance(output_weights, str) and output_weights == "variance":
+            var = self.grid_truth.var(axis=0)
+            if np.any(var <= 0):
+                raise ValueError("an output is constant on the validation grid: cannot weight by its variance")
+            self.output_weights = 1.0 / var
+        else:
+            self.output_weights = np.asarray(output_weights, dtype=float).reshape(self.k)
         # Independent random test set the optimizer never sees.
         rng = np.random.default_rng(test_seed)
         self.test_points = lo + rng.uniform(size=(n_test, self.d)) * self.span
@@ -161,7 +175,7 @@ class PatternProblem:
         fit, _, ok = self._train(patterns)
         pred = predict_grid_batch(fit, self.grid_axes_unit)  # (P, G, k)
         err = pred - self.grid_truth[None]
-        mse = np.mean(np.sum(err * err, axis=2), axis=1)
+        mse = np.mean((err * err) @ self.output_weights, axis=1)
         self.n_fitness += patterns.shape[0]
         return np.where(ok & np.isfinite(mse), mse, np.inf)
 
@@ -179,10 +193,12 @@ class PatternProblem:
             input_units=[v.unit for v in self.plant.inputs], output_units=[v.unit for v in self.plant.outputs],
         )
         grid_pred = predict_grid_batch(fit, self.grid_axes_unit)[0]
-        mse = float(np.mean(np.sum((grid_pred - self.grid_truth) ** 2, axis=1)))
+        grid_se = (grid_pred - self.grid_truth) ** 2
+        mse = float(np.mean(grid_se @ self.output_weights))
         test_pred = predict_batch(fit, (self.test_points - self.lower) / self.span)[0]
-        test_mse = float(np.mean(np.sum((test_pred - self.test_truth) ** 2, axis=1)))
-        return PatternScore(pattern[0], Y[0], net, mse, test_mse, grid_pred)
+        test_mse = float(np.mean(((test_pred - self.test_truth) ** 2) @ self.output_weights))
+        return PatternScore(pattern[0], Y[0], net, mse, test_mse, grid_pred,
+                            mse_per_output=grid_se.mean(axis=0).tolist())
 
     def random_patterns(self, n: int, rng) -> np.ndarray:
         """``(n, N*d)`` uniformly random particles."""

@@ -152,7 +152,7 @@ def run_case(
         plant = recorder.wrap_plant(plant)
 
     network = NetworkSettings.rule(n_samples, plant.input_dim, spread=case.spread, max_neurons=case.max_neurons)
-    problem = PatternProblem(plant, n_samples, case.grid_shape, network=network)
+    problem = PatternProblem(plant, n_samples, case.grid_shape, network=network, output_weights=case.output_weights)
     streams = np.random.SeedSequence(seed).spawn(5)
     config = {
         "case": case.describe(),
@@ -162,6 +162,7 @@ def run_case(
         "generations": n_generations,
         "rk4_step": h,
         "network": network.as_dict(),
+        "output_weights": problem.output_weights.tolist(),
         "plant": plant.describe(),
         "validation_grid_points": int(problem.grid.shape[0]),
         "test_points": int(problem.test_points.shape[0]),
@@ -212,6 +213,7 @@ def run_case(
         "optimized": {
             "mse": best.mse,
             "test_mse": best.test_mse,
+            "mse_per_output": dict(zip(plant.output_names, best.mse_per_output)),
             "elite_mse": [float(v) for v in result.elite_fun],
             "mean_mse": [float(v) for v in result.mean_fun],
             "pattern": best.pattern.tolist(),

@@ -20,8 +20,8 @@ every method compared (written here and in docs/cases.md):
 * Elevator range -25..25 deg in every elevator case (the paper's early-stage range; it
   exceeds the aircraft's +-20 deg stop, as the paper's does).
 
-The short-period case (section 4.3, eq. 24) holds u = 59 m/s and theta, collective at the
-trim for 59 m/s at nacelle 30 deg, the elevator (the redundant longitudinal control) and
+The short-period case (section 4.3, eq. 24) holds u = 59 m/s, and theta and collective at
+the trim for 59 m/s at nacelle 30 deg, the elevator (the redundant longitudinal control) and
 every lateral state and control at zero, and sweeps w, q and delta_lon; outputs w-dot and
 q-dot; N = 17, 16 neurons.
 """
@@ -110,7 +110,7 @@ class Xv15Slice(Plant):
 
 
 def _case(name, description, sweep, grid, *, v_ref, nacelle, n=9, outputs=("q_dot",), paper=None, hold=None,
-          max_neurons=None, extra=()):
+          max_neurons=None, extra=(), output_weights=None):
     register_case(Case(
         name=name,
         description=description,
@@ -123,6 +123,7 @@ def _case(name, description, sweep, grid, *, v_ref, nacelle, n=9, outputs=("q_do
                      f"collective and unswept controls); p, q, r, phi, psi, v and lateral controls zero",
                      *extra),
         paper=paper or {},
+        output_weights=output_weights,
     ))
 
 
@@ -143,6 +144,9 @@ _case("xv15-late-cyclic", "q-dot over delta_ele -25..25 deg and delta_lon -15..1
 _case("xv15-short-period", "(w-dot, q-dot) over w -10..17 m/s, q -3..3 rad/s, delta_lon -15..15 deg, "
       "nacelle 30 deg, u = 59 m/s (section 4.3, eq. 24)",
       {"w": (-10.0, 17.0), "q": (-3.0, 3.0), "delta_lon": (-15.0, 15.0)}, (10, 13, 16), v_ref=59.0, nacelle=30.0,
-      n=17, max_neurons=16, outputs=("w_dot", "q_dot"), hold={"delta_ele": 0.0},
-      extra=("u held at the 59 m/s trim's u, elevator (redundant control) at zero",
-             "validation grid 10 x 13 x 16 (3 m/s, 0.5 rad/s, 2 deg)", "MSE summed over w_dot and q_dot"))
+      n=17, max_neurons=16, outputs=("w_dot", "q_dot"), hold={"u": 59.0, "delta_ele": 0.0}, output_weights="variance",
+      extra=("u = 59 m/s; theta and collective from the 59 m/s trim; elevator (redundant control) at zero",
+             "validation grid 10 x 13 x 16 (3 m/s, 0.5 rad/s, 2 deg)",
+             "MSE summed over w_dot and q_dot, each divided by its variance on the grid (DEVIATION: the "
+             "paper sums plain MSEs, but w_dot in m/s^2 is about 100 times q_dot in rad/s^2 here, so a "
+             "plain sum would ignore q_dot)"))

@@ -12,7 +12,7 @@ from .model import (  # noqa: F401
     evaluate_full,
     rotor_thrust_breakdown,
 )
-from .trim import TrimResult, corridor, trim, trim_sweep  # noqa: F401
+from .trim import TrimResult, corridor, paper_corridor_sweep, trim, trim_sweep  # noqa: F401
 
-__all__ = ["XV15Plant", "trim", "trim_sweep", "corridor", "TrimResult", "rotor_thrust_breakdown",
+__all__ = ["XV15Plant", "trim", "trim_sweep", "corridor", "paper_corridor_sweep", "TrimResult", "rotor_thrust_breakdown",
            "evaluate_full", "STATE_NAMES", "CONTROL_NAMES", "OUTPUT_NAMES"]

@@ -24,7 +24,6 @@ wanted tilt.  delta_col is the blade pitch at 0.75 R.
 """
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
@@ -188,10 +187,12 @@ class XV15Plant(Plant):
         Variable("u_dot", "m/s^2"), Variable("v_dot", "m/s^2"), Variable("w_dot", "m/s^2"),
     )
     #: points per chunk (keeps the (chunk, K, radial) arrays cache-sized)
-    chunk = 256
+    chunk = 1024
 
     def __init__(self, threads: int | None = None):
-        self.threads = threads if threads is not None else min(4, os.cpu_count() or 1)
+        # numpy holds the GIL between the many small array operations, so threads gave no
+        # measurable gain on the 2-core machine: one thread by default, more on request
+        self.threads = int(threads) if threads is not None else 1
 
     def _chunk_eval(self, X):
         y, ok, _ = evaluate_full(X)

@@ -47,6 +47,11 @@ class RotorGrid:
         self.wr = self.w * self.r
         self.W = np.stack([self.w, self.wr, self.wr * self.r], axis=1)  # (J, 3)
         self.r_f, self.w_f = gauss(n_radial_flap)
+        # the linear-aerodynamics flap integrand of eq. (6) holds harmonics up to 4 in psi,
+        # so 6 azimuth stations integrate it exactly (discrete orthogonality below K)
+        self.K_f = 6
+        psi_f = 2.0 * np.pi * np.arange(self.K_f) / self.K_f
+        self.cos_f, self.sin_f = np.cos(psi_f), np.sin(psi_f)
         self.twist = P.TWIST_RAD * (self.r - 0.75)  # linear twist about the 0.75R reference
         self.twist_f = P.TWIST_RAD * (self.r_f - 0.75)
 
@@ -78,9 +83,10 @@ BETA0 = P.PRECONE_RAD  # gimbal: coning fixed at the precone (row 1 of Pi is the
 
 
 def _project(f, w, grid):
-    """(2/K) sum_k [cos, sin](psi_k) sum_j w_j f[:, k, j] -> (M, 2) first harmonics."""
-    g = f @ w  # (M, K)
-    return np.stack([g @ grid.cos, g @ grid.sin], axis=1) * (2.0 / grid.K)
+    """(2/K) sum_k [cos, sin](psi_k) sum_j w_j f[:, k, j] -> (M, 2) first harmonics
+    (on the flap-integral azimuth set)."""
+    g = f @ w  # (M, K_f)
+    return np.stack([g @ grid.cos_f, g @ grid.sin_f], axis=1) * (2.0 / grid.K_f)
 
 
 def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c, theta1s,
@@ -95,8 +101,8 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     same linear-aerodynamics [C_T, C_Ls, C_Mc] = c0 + Cl @ lambda (flapping included),
     which gives the inflow iteration its starting point.
     """
-    c = grid.cos[None, :, None]
-    s = grid.sin[None, :, None]
+    c = grid.cos_f[None, :, None]
+    s = grid.sin_f[None, :, None]
     r = grid.r_f[None, None, :]
     mx, my, mz = mu_x[:, None, None], mu_y[:, None, None], mu_z[:, None, None]
     uT = r * (1.0 - r_bar[:, None, None]) + mx * s + my * c
@@ -361,12 +367,13 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     # linear-aerodynamics loads (affine in lambda), a few O(M) Newton iterations
     lam = np.zeros((M, 3))
     lam[:, 0] = _initial_lambda0(st)
-    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), 4)
+    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), 3)
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
     lam_out = np.full((M, 3), np.nan)
     beta_out = np.full((M, 2), np.nan)
+    dC_store = np.zeros((M, 3, 3))
     active = np.arange(M)
     for it in range(max_iter):
         if active.size == 0:
@@ -375,13 +382,18 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         la = lam[active]
         Bs = Bl[active]
         beta = beta_base[active] + np.einsum("mij,mj->mi", Bs, la)
-        bet = blade_element_pass(sub, la, beta, True, grid, Bl=Bs)
+        # exact derivative on the first two passes; later passes (which only confirm the
+        # quadratic convergence) reuse it: the chord step differs by O(|dJ| |R|) ~ 1e-13
+        fresh = it < 2
+        bet = blade_element_pass(sub, la, beta, True, grid, Bl=Bs if fresh else None)
         for k in out:
             out[k][active] = bet[k]
         lam_out[active] = la
         beta_out[active] = beta
         Ck = np.stack([bet["C_T"], bet["C_Ls"], bet["C_Mc"]], axis=1)
-        dC = bet["dC"]
+        if fresh:
+            dC_store[active] = bet["dC"]
+        dC = dC_store[active]
         # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
         # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
         # lambda0 (V_T, V, wake angle) kept in a few inner Newton iterations (O(M) each)

@@ -253,3 +253,17 @@ def corridor(nacelle_deg: float, v_lo: float = 0.0, v_hi: float = 140.0, step: f
         above = [r for r in conv if r.airspeed_mps > max(stalled)]
         out["min_unstalled_airspeed_mps"] = above[0].airspeed_mps if above else None
     return out
+
+
+#: the paper's conversion-corridor ranges (section 4) and hover
+PAPER_CORRIDOR = {30.0: (37.9, 79.6), 70.0: (64.0, 90.0)}
+
+
+def paper_corridor_sweep(step_mps: float = 5.0) -> list[TrimResult]:
+    """Hover, then every ``step_mps`` inside the paper's ranges (ends included) at
+    nacelle 30 and 70 deg: the trim sweep of issue 3 / section 4."""
+    out = [trim(0.0, 0.0)]
+    for nac, (lo, hi) in PAPER_CORRIDOR.items():
+        speeds = sorted({lo, hi, *np.arange(math.ceil(lo / step_mps) * step_mps, hi, step_mps)})
+        out += trim_sweep(nac, [float(v) for v in speeds])
+    return out
