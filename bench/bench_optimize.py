@@ -1,8 +1,10 @@
-"""Benchmark: a full peaks20 DPSORK run and the fitness evaluation rate.
+"""Benchmark: full DPSORK runs (peaks20, xv15-early) and the fitness evaluation rate.
 
 Prints, in one process:
 * the wall time of a full peaks20 optimization (20 particles x 200 generations, Table 1),
   the issue's target being under 5 s on a 2-core machine;
+* the wall time of a full xv15-early run (DPSORK on the XV-15 model, 9 samples, plus the
+  baselines: 30 random draws, LHS, Sobol, PSO), the issue's target being under 15 s;
 * fitness evaluations per second of the suite's batched newrb-style training +
   separable grid prediction, beside scipy.interpolate.RBFInterpolator (Gaussian kernel,
   same width, one fit-and-predict per particle on the same validation grid) as the
@@ -39,6 +41,16 @@ def main():
         runs.append(time.perf_counter() - t0)
     full_run_s = float(np.median(runs))
 
+    from tilt_optimizer.run import run_case
+
+    xv = []
+    for r in range(max(1, args.repeats - 1)):
+        t0 = time.perf_counter()
+        rep = run_case("xv15-early", seed=r, write=False)
+        xv.append((time.perf_counter() - t0, rep["wall_s"]))
+    xv_total_s = float(np.median([a for a, _ in xv]))
+    xv_opt_s = float(np.median([b for _, b in xv]))
+
     rng = np.random.default_rng(0)
     gens = 20
     particles = [prob.random_patterns(20, rng) for _ in range(gens)]
@@ -63,11 +75,14 @@ def main():
     base = n_base / (time.perf_counter() - t0)
 
     out = {"full_peaks20_run_s": full_run_s, "full_run_target_s": 5.0, "final_mse_last_run": float(res.fun),
+           "xv15_early_full_run_s": xv_total_s, "xv15_early_optimizer_s": xv_opt_s, "xv15_early_target_s": 15.0,
            "fitness_per_s": ours, "baseline_rbfinterpolator_fitness_per_s": base, "speedup": ours / base}
     if args.json:
         print(json.dumps(out))
     else:
         print(f"full peaks20 run (20 x 200, median of {args.repeats}): {full_run_s:.2f} s  (target < 5 s)")
+        print(f"full xv15-early run with baselines (median of {len(xv)}): {xv_total_s:.2f} s, of which DPSORK "
+              f"{xv_opt_s:.2f} s  (target < 15 s)")
         print(f"fitness evaluations/s, suite (batched OLS + separable grid): {ours:8.0f}")
         print(f"fitness evaluations/s, scipy RBFInterpolator per particle:   {base:8.0f}")
         print(f"ratio suite / baseline: {ours / base:.1f}x")

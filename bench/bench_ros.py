@@ -147,15 +147,31 @@ def time_calls(fn, n: int, warmup: int = 50) -> dict:
 
 
 class RosCaller:
-    """Round trips numpy -> request -> service -> response -> numpy on one executor."""
+    """Round trips on one executor: ``call_async``, then ``spin_once`` until the answer.
 
-    def __init__(self, executor, client, timeout: float = 10.0):
-        self.ex, self.client, self.timeout = executor, client, timeout
+    Not ``Executor.spin_until_future_complete``: in the installed rclpy (Jazzy 7.1.x) every
+    inner spin of it adds another wake-up done-callback to the future, and each becomes a
+    task the executor runs during the *next* wait, which adds more; on a reused executor
+    the backlog grows by a few tasks per call and the latency with it (ros2/rclpy#1374;
+    ``--sufc-calls`` measures it).
+    """
+
+    def __init__(self, executor, client, timeout: float = 10.0, sufc: bool = False):
+        self.ex, self.client, self.timeout, self.sufc = executor, client, timeout, sufc
 
     def call(self, req):
         fut = self.client.call_async(req)
-        self.ex.spin_until_future_complete(fut, timeout_sec=self.timeout)
+        if self.sufc:
+            self.ex.spin_until_future_complete(fut, timeout_sec=self.timeout)
+        else:
+            end = time.monotonic() + self.timeout
+            while not fut.done():
+                left = end - time.monotonic()
+                if left <= 0:
+                    break
+                self.ex.spin_once(timeout_sec=min(left, 1.0))
         if not fut.done():
+            self.client.remove_pending_request(fut)
             raise TimeoutError(f"no answer from {self.client.srv_name} within {self.timeout} s")
         return fut.result()
 
@@ -194,7 +210,27 @@ def surrogate_cases(caller_pf, caller_inv, net, x, state, wanted):
     return ros_predict, local_predict, ros_inverse, local_inverse
 
 
-def bench_surrogate(ctx, net, net_file: Path, calls: int, log_dir: Path, setup: str) -> dict:
+def bench_sufc(ex, client, net, x, n: int) -> dict:
+    """``predict_forward`` waited for with ``spin_until_future_complete`` on the same executor."""
+    from tilt_msgs_py import conversions as cv
+
+    caller = RosCaller(ex, client, timeout=60.0, sufc=True)
+    t = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        t0 = time.perf_counter_ns()
+        cv.predict_response_to_arrays(caller.call(cv.predict_request(x, net.input_names, False)))
+        t[i] = time.perf_counter_ns() - t0
+    k = max(1, min(100, n // 5))
+    backlog = len(getattr(ex, "_tasks", []))
+    # drain the backlog so later measurements on this executor are not affected
+    end = time.monotonic() + 30.0
+    while getattr(ex, "_tasks", None) and len(ex._tasks) > 2 and time.monotonic() < end:
+        ex.spin_once(timeout_sec=0.01)
+    return {"n": n, "first_median_ms": float(np.median(t[:k]) / 1e6), "last_median_ms": float(np.median(t[-k:]) / 1e6),
+            "window": k, "all": stats(t), "executor_tasks_after": backlog}
+
+
+def bench_surrogate(ctx, net, net_file: Path, calls: int, log_dir: Path, setup: str, sufc_calls: int = 0) -> dict:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -230,6 +266,8 @@ def bench_surrogate(ctx, net, net_file: Path, calls: int, log_dir: Path, setup: 
             l_ = time_calls(loc_fn, calls)
             out[key] = {"ros": r, "local": l_, "ratio_median": r["median_ms"] / l_["median_ms"],
                         "ratio_p99": r["p99_ms"] / l_["p99_ms"]}
+        if sufc_calls > 0:
+            out["predict_forward_sufc"] = bench_sufc(ex, pf, net, x, sufc_calls)
         return out
     finally:
         ex.shutdown(timeout_sec=1.0)
@@ -284,6 +322,10 @@ def bench_model(ctx, model_calls: int, split_calls: int, log_dir: Path) -> dict:
 
 
 # ----------------------------------------------------------------------------- report
+def _x(r: float) -> str:
+    return f"{r:.0f}x" if r >= 10 else f"{r:.1f}x"
+
+
 def table(res: dict) -> str:
     L = []
     L.append(f"machine: {res['machine']}")
@@ -298,8 +340,14 @@ def table(res: dict) -> str:
             r, l_ = d["ros"], d["local"]
             L.append(f"| `{key}` x {r['n']} | {names[setup]} | {r['median_ms']:.3f} ms | {r['p99_ms']:.3f} ms | "
                      f"{l_['median_ms'] * 1e3:.1f} us | {l_['p99_ms'] * 1e3:.1f} us | "
-                     f"{d['ratio_median']:.0f}x | {d['ratio_p99']:.0f}x |")
+                     f"{_x(d['ratio_median'])} | {_x(d['ratio_p99'])} |")
     L.append("")
+    sf = res["surrogate"].get("b", {}).get("predict_forward_sufc")
+    if sf:
+        L.append(f"`predict_forward` waited with spin_until_future_complete (setup b, {sf['n']} calls, same executor): "
+                 f"median of the first {sf['window']} {sf['first_median_ms']:.3f} ms, of the last {sf['window']} "
+                 f"{sf['last_median_ms']:.3f} ms, executor task backlog after {sf['executor_tasks_after']} (rclpy bug)")
+        L.append("")
     for setup in ("a", "b"):
         p99 = res["surrogate"][setup]["predict_forward"]["ros"]["p99_ms"]
         L.append(f"target: predict_forward p99 < {TARGET_P99_MS:g} ms -- setup ({setup}): {p99:.3f} ms "
@@ -326,6 +374,8 @@ def main(argv=None) -> int:
     ap.add_argument("--calls", type=int, default=10_000, help="round trips per surrogate service and setup")
     ap.add_argument("--model-calls", type=int, default=30, help="1,000-point evaluate_model calls")
     ap.add_argument("--split-calls", type=int, default=10, help="4,000-point calls per 1-node / 2-node setup")
+    ap.add_argument("--sufc-calls", type=int, default=500,
+                    help="setup (b): predict_forward calls waited with spin_until_future_complete (0: skip)")
     ap.add_argument("--network", type=Path, default=None, help="network file (default: train xv15-early here)")
     ap.add_argument("--domain", type=int, default=88, help="ROS_DOMAIN_ID")
     ap.add_argument("--setups", default="ab", help="surrogate client setups to run: a, b or ab")
@@ -361,7 +411,8 @@ def main(argv=None) -> int:
     try:
         for setup in args.setups:
             print(f"surrogate setup ({setup}) ...", file=sys.stderr)
-            res["surrogate"][setup] = bench_surrogate(ctx, net, Path(net_file), args.calls, tmp, setup)
+            res["surrogate"][setup] = bench_surrogate(ctx, net, Path(net_file), args.calls, tmp, setup,
+                                                       args.sufc_calls if setup == "b" else 0)
         if not args.no_model:
             print("model nodes ...", file=sys.stderr)
             res["model"] = bench_model(ctx, args.model_calls, args.split_calls, tmp)

@@ -29,9 +29,10 @@ def _networks(args):
         run_dir = Path(args.run)
         report_path = run_dir / "report.json"
         if report_path.exists():
-            case = json.loads(report_path.read_text()).get("case")
-            if case != CASE:
-                raise ValueError(f"{run_dir} is a run of {case!r}, not of {CASE!r}")
+            earlier = json.loads(report_path.read_text())
+            if earlier.get("case") != CASE:
+                raise ValueError(f"{run_dir} is a run of {earlier.get('case')!r}, not of {CASE!r}")
+            args.seed = earlier.get("seed", args.seed)  # the networks' seed, not the default
         nets = {"optimized": RBFNetwork.load(run_dir / "network.json"),
                 "random": RBFNetwork.load(run_dir / "network_random.json")}
         return nets, run_dir, None
@@ -109,11 +110,26 @@ def cmd_simulate(args) -> int:
     from .cli import _jsonable
     from .short_period import ndi_loops, simulate_short_period
 
+    from tilt_msgs_py.record import RunRecorder
+
+    stem = "short_period" if args.which == "short-period" else "ndi"
+    if args.run:
+        taken = [f"{stem}{ext}" for ext in (".json", ".csv", ".png", ".mcap") if (Path(args.run) / f"{stem}{ext}").exists()]
+        if taken and not args.force:
+            raise ValueError(f"{args.run} already holds {', '.join(taken)}; use --force to overwrite them")
     nets, run_dir, report = _networks(args)
-    plant = get_case(CASE).plant()
+    case = get_case(CASE)
+    recorder = RunRecorder(run_dir / f"{stem}.mcap")
+    plant = recorder.wrap_plant(case.plant())  # every true-model query goes into the record
+    recorder.config({"case": case.describe(), "seed": args.seed, "simulation": args.which,
+                     "networks": {k: {"n_neurons": v.n_neurons, "spread": v.spread_} for k, v in nets.items()},
+                     "run_dir": str(run_dir)})
     w_trim, d_trim = _held(plant)
     if args.which == "short-period":
         sim = simulate_short_period(plant, nets, w_trim=w_trim, delta_lon_trim=d_trim)
+        history = {"t_s": sim["t_s"]}
+        for lab in ("true", "optimized", "random"):
+            history[lab] = np.column_stack([sim[lab], sim["delta_lon_deg"]])  # (w, q, delta_lon)
         with open(run_dir / "short_period.csv", "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["t_s", "delta_lon_deg"] + [f"{lab}.{s}" for lab in ("true", "optimized", "random")
@@ -127,6 +143,9 @@ def cmd_simulate(args) -> int:
         name = "short_period.json"
     else:
         res = ndi_loops(plant, nets, w_trim=w_trim, delta_lon_trim=d_trim)
+        history = {"t_s": res["t_s"]}
+        for j, lab in enumerate(res["labels"]):
+            history[lab] = np.column_stack([res["states"][:, j, :], res["controls"][:, j]])  # (w, q, delta_lon)
         with open(run_dir / "ndi.csv", "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["t_s", "q_ref_radps"] + [f"{lab}.{s}" for lab in res["labels"]
@@ -146,6 +165,9 @@ def cmd_simulate(args) -> int:
     if report is not None:
         out["optimized_mse"] = report["optimized"]["mse"]
         out["random_mse_mean"] = report["baselines"]["random"]["mse_mean"]
+    out["files"].append(f"{stem}.mcap")
+    recorder.result(_jsonable(out), time_response=history)
+    recorder.close()
     with open(run_dir / name, "w") as fh:
         json.dump(_jsonable(out), fh, indent=1)
     if args.json:
@@ -153,11 +175,11 @@ def cmd_simulate(args) -> int:
     elif args.which == "short-period":
         for lab, r in out["rms_error"].items():
             print(f"RMS error of the {lab} network: w {r['w']:.4g} m/s, q {r['q']:.4g} rad/s")
-        print(f"files in {run_dir}: short_period.csv, short_period.png")
+        print(f"files in {run_dir}: {', '.join(out['files'])}")
     else:
         for lab, v in out["rms_tracking_error"].items():
             print(f"RMS tracking error in q, {lab}: {v:.4g} rad/s")
-        print(f"files in {run_dir}: ndi.csv, ndi.png")
+        print(f"files in {run_dir}: {', '.join(out['files'])}")
     return 0
 
 
@@ -171,7 +193,7 @@ def register(sub) -> None:
     p.add_argument("--run", help="use the networks of an earlier xv15-short-period run folder")
     p.add_argument("--generations", type=int, help="DPSORK generations when optimizing (default 200)")
     p.add_argument("--out", help="run folder for the optimization (default runs/...)")
-    p.add_argument("--force", action="store_true")
+    p.add_argument("--force", action="store_true", help="overwrite earlier simulation files in the run folder")
     p.add_argument("--json", action="store_true")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_simulate)

@@ -29,8 +29,8 @@ _X_V, _, _Z_V = P.station_to_body_m(P.VTAIL_FS_IN, 0.0, P.VTAIL_WL_IN)
 WING_PANELS_M = np.array([[_X_W, P.WING_PANEL_Y_M, _Z_W], [_X_W, -P.WING_PANEL_Y_M, _Z_W]])
 HTAIL_M = np.array([_X_H, 0.0, _Z_H])
 VTAIL_M = np.array([_X_V, 0.0, _Z_V])
-_HTAIL_EAR = 4.0  # [ASM] e * A of the horizontal tail for induced drag
-_TAIL_CD0 = 0.01  # [ASM] tail profile drag
+_HTAIL_EAR = P.HTAIL_E_ASPECT
+_TAIL_CD0 = P.TAIL_CD0
 
 
 def _blend(alpha, alpha_stall):

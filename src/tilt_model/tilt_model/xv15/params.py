@@ -128,6 +128,8 @@ HTAIL_ETA = 1.0  # [ASM] tail dynamic-pressure ratio
 DOWNWASH_EPS0_RAD = 2.58 * DEG  # [GTRS] at alpha_w = 0 (mast 90, flaps 0)
 DOWNWASH_DEDA = (5.10 - 2.58) / 8.0  # [GTRS] 2.58 / 3.84 / 5.10 deg at 0/4/8 -> 0.315
 HTAIL_ALPHA_STALL_RAD = 15.0 * DEG  # [ASM]
+HTAIL_E_ASPECT = 4.0  # [ASM] e * A of the horizontal tail (induced drag only)
+TAIL_CD0 = 0.01  # [ASM] profile drag of both tail surfaces
 
 # --- vertical tail ------------------------------------------------------------------
 VTAIL_AREA_M2 = 4.69  # [T2] (TM X-62407 50.5 ft^2 total; GTRS S_v = 20.25 ft^2 conflicts:
