@@ -230,7 +230,8 @@ def bench_sufc(ex, client, net, x, n: int) -> dict:
             "window": k, "all": stats(t), "executor_tasks_after": backlog}
 
 
-def bench_surrogate(ctx, net, net_file: Path, calls: int, log_dir: Path, setup: str, sufc_calls: int = 0) -> dict:
+def bench_surrogate(ctx, net, net_file: Path, calls: int, log_dir: Path, setup: str, sufc_calls: int = 0,
+                    executor: str = "single") -> dict:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
     from rclpy.parameter import Parameter
@@ -242,7 +243,12 @@ def bench_surrogate(ctx, net, net_file: Path, calls: int, log_dir: Path, setup: 
     state = np.array([[60.0]])
     wanted = net.predict(np.array([[60.0, 3.0]]))[:, [net.output_names.index("q_dot")]]
     ns = "/bench_ext" if setup == "a" else "/bench_local"
-    ex = SingleThreadedExecutor(context=ctx)
+    if executor == "events":
+        from rclpy.experimental import EventsExecutor
+
+        ex = EventsExecutor(context=ctx)
+    else:
+        ex = SingleThreadedExecutor(context=ctx)
     client_node = Node(f"bench_client_{setup}", namespace=ns, context=ctx)
     ex.add_node(client_node)
     proc, node = None, None
@@ -330,6 +336,7 @@ def table(res: dict) -> str:
     L = []
     L.append(f"machine: {res['machine']}")
     L.append(f"network: {res['network']}")
+    L.append(f"bench-process executor: {res.get('executor', 'single')}")
     L.append("")
     L.append("| call | setup | ROS median | ROS p99 | in-process median | in-process p99 | ratio (median) | ratio (p99) |")
     L.append("|---|---|---|---|---|---|---|---|")
@@ -376,6 +383,8 @@ def main(argv=None) -> int:
     ap.add_argument("--split-calls", type=int, default=10, help="4,000-point calls per 1-node / 2-node setup")
     ap.add_argument("--sufc-calls", type=int, default=500,
                     help="setup (b): predict_forward calls waited with spin_until_future_complete (0: skip)")
+    ap.add_argument("--executor", choices=("single", "events"), default="single",
+                    help="the bench process's executor: SingleThreadedExecutor or rclpy.experimental.EventsExecutor")
     ap.add_argument("--network", type=Path, default=None, help="network file (default: train xv15-early here)")
     ap.add_argument("--domain", type=int, default=88, help="ROS_DOMAIN_ID")
     ap.add_argument("--setups", default="ab", help="surrogate client setups to run: a, b or ab")
@@ -404,7 +413,7 @@ def main(argv=None) -> int:
         "machine": f"{platform.node()}, {os.cpu_count()} cores, {platform.machine()}, Python {platform.python_version()}, "
                    f"{os.environ['RMW_IMPLEMENTATION']}",
         "network": f"{net_file.name}: {net!r}" if args.network else f"xv15-early seed 1, 20 generations: {net!r}",
-        "calls": args.calls, "target_predict_p99_ms": TARGET_P99_MS, "surrogate": {},
+        "calls": args.calls, "executor": args.executor, "target_predict_p99_ms": TARGET_P99_MS, "surrogate": {},
     }
     ctx = Context()
     rclpy.init(context=ctx, domain_id=args.domain)
@@ -412,7 +421,7 @@ def main(argv=None) -> int:
         for setup in args.setups:
             print(f"surrogate setup ({setup}) ...", file=sys.stderr)
             res["surrogate"][setup] = bench_surrogate(ctx, net, Path(net_file), args.calls, tmp, setup,
-                                                       args.sufc_calls if setup == "b" else 0)
+                                                       args.sufc_calls if setup == "b" else 0, args.executor)
         if not args.no_model:
             print("model nodes ...", file=sys.stderr)
             res["model"] = bench_model(ctx, args.model_calls, args.split_calls, tmp)

@@ -180,6 +180,19 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
             procs.start("surrogate_node", _node_command("tilt_surrogate", "surrogate_node", []), env)
             mode = "processes"
         client_node = Node("tilt_launcher", context=ctx)
+        if not quiet:
+            from tilt_interfaces.msg import OptimizerProgress
+
+            total = int((options or {}).get("generations") or get_case(case).generations)
+            every = max(1, total // 10)
+
+            def show(msg):
+                g = int(msg.generation)
+                if g == 1 or g % every == 0 or g == total:
+                    _log(f"  generation {g:4d}/{total}  elite MSE {msg.elite_fitness:.4e}  "
+                         f"{msg.wall_time:6.2f} s  (from optimizer_progress)", quiet)
+
+            client_node.create_subscription(OptimizerProgress, "optimizer_progress", show, 100)
         executor.add_node(client_node)
         spin_thread = threading.Thread(target=executor.spin, daemon=True)
         spin_thread.start()
