@@ -87,7 +87,11 @@ def test_existing_run_folder_is_not_overwritten(peaks_report):
 
 def test_vanderpol_meets_the_issue(tmp_path):
     r = run_case("vanderpol", seed=1, out_dir=tmp_path / "vdp", record=False)
-    assert r["optimized"]["mse"] * 10 <= r["baselines"]["random"]["mse_mean"]
+    opt, b = r["optimized"], r["baselines"]
+    assert opt["mse"] * 10 <= b["random"]["mse_mean"]
+    # also against the robust figures a few bad random draws cannot inflate
+    assert opt["mse"] < b["random"]["mse_median"] and opt["mse"] < b["lhs"]["mse"] and opt["mse"] < b["sobol"]["mse"]
+    assert opt["test_mse"] < b["random"]["test_mse_median"]
     tr = r["time_response"]["rms_error"]
     assert tr["optimized"]["x1"] < tr["random"]["x1"]
     for name in ("time_response.png", "phase_portrait.png", "time_response.csv"):
@@ -108,3 +112,31 @@ def test_case_registry():
     assert get_case("peaks20").n_samples == 40
     with pytest.raises(ValueError, match="unknown case"):
         get_case("nope")
+
+
+@pytest.mark.parametrize("kw, match", [
+    ({"samples": 0}, "too few"),
+    ({"samples": 2}, "too few"),
+    ({"particles": 0}, "at least 1"),
+    ({"generations": 0}, "at least 1"),
+    ({"random_draws": 0}, "at least 1"),
+])
+def test_zero_or_too_small_counts_are_refused_and_leave_no_folder(tmp_path, kw, match):
+    out = tmp_path / "run"
+    with pytest.raises(ValueError, match=match):
+        run_case("peaks20", seed=0, out_dir=out, **kw)
+    assert not out.exists()
+
+
+def test_a_run_that_fails_before_its_first_generation_leaves_no_folder(tmp_path):
+    from tilt_optimizer.cases import custom_case
+
+    bad = FunctionPlant(lambda X: X[:, 0] / 0.0, bounds=[(1, 2), (1, 2)], name="div0")
+    out = tmp_path / "run"
+    with pytest.raises(RuntimeError, match="no finite"):
+        run_case(custom_case(bad, 6, 5), seed=0, out_dir=out)
+    assert not out.exists()
+    # and the corrected command then runs in the same folder without --force
+    good = FunctionPlant(lambda X: X[:, 0] * X[:, 1], bounds=[(1, 2), (1, 2)], name="prod")
+    r = run_case(custom_case(good, 6, 5), seed=0, out_dir=out, generations=3, random_draws=2, figures=False)
+    assert r["run_dir"] == str(out)

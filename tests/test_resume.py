@@ -13,7 +13,7 @@ import pytest
 
 from tilt_msgs_py.record import RecordError, RecordWarning, load_resume, read_run
 from tilt_optimizer import bag_cli
-from tilt_optimizer.run import run_case
+from tilt_optimizer.run import RunFolderError, run_case
 
 SRC = Path(__file__).resolve().parents[1] / "src"
 ARGS = ["peaks20", "--seed", "3", "--generations", "60", "--no-figures", "--quiet"]
@@ -83,10 +83,18 @@ def test_sigkill_then_resume_gives_the_uninterrupted_result(tmp_path):
     assert all(x < y for x, y in zip(a.log_times, a.log_times[1:]))
     assert a.config["resumed"]["from_generation"] == g
 
-    # resuming again never writes over the first interrupted file
-    run_case("peaks20", resume=run_dir, figures=False, baselines=False)
-    assert (run_dir / "run.interrupted.mcap").read_bytes() == killed_bytes
-    assert (run_dir / "run.interrupted.1.mcap").exists()
+    # a finished run is not "resumed" again: refused, and nothing in the folder changes
+    before = {p.name: p.read_bytes() for p in run_dir.iterdir()}
+    with pytest.raises(RunFolderError, match="finished run"):
+        run_case("peaks20", resume=run_dir, figures=False, baselines=False)
+    assert {p.name: p.read_bytes() for p in run_dir.iterdir()} == before
+    # nor is a cut-short run resumed as another case
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "run.mcap").write_bytes(killed_bytes)
+    with pytest.raises(ValueError, match="is a run of 'peaks20', not of 'vanderpol'"):
+        run_case("vanderpol", resume=cut, figures=False)
+    assert (cut / "run.mcap").read_bytes() == killed_bytes
 
 
 def test_resume_without_a_record_is_a_clear_error(tmp_path):

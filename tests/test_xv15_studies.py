@@ -22,7 +22,10 @@ def test_xv15_early_meets_the_issue(tmp_path):
 
 def test_xv15_late_meets_the_issue():
     r = run_case("xv15-late", seed=1, write=False)
-    assert r["optimized"]["mse"] * 10 <= r["baselines"]["random"]["mse_mean"]
+    opt, b = r["optimized"], r["baselines"]
+    assert opt["mse"] * 10 <= b["random"]["mse_mean"]
+    assert opt["mse"] < b["random"]["mse_median"] and opt["mse"] < b["lhs"]["mse"] and opt["mse"] < b["sobol"]["mse"]
+    assert opt["test_mse"] <= 3 * opt["mse"] and opt["test_mse"] < b["random"]["test_mse_median"]
 
 
 @pytest.mark.parametrize("name", ["xv15-early", "xv15-early-elevator", "xv15-late", "xv15-late-cyclic",
@@ -69,7 +72,7 @@ def test_ndi_meets_the_issue(short_period_run, capsys):
     out = json.loads(capsys.readouterr().out)
     rms = out["rms_tracking_error"]
     assert rms["network"] <= 1.1 * rms["true_inverse"] + 0.01
-    assert np.isfinite(rms["random_network"])
+    assert rms["network"] < rms["random_network"]
     assert (short_period_run / "ndi.png").stat().st_size > 0
 
 

@@ -12,6 +12,7 @@ and a ROS service proxy both answer ``evaluate``; the optimizer never knows whic
 from __future__ import annotations
 
 import importlib
+import inspect
 import math
 from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
@@ -289,9 +290,18 @@ class FunctionPlant(Plant):
         self.outputs = _as_variables(outputs, "output", bounded=False)
 
     def _evaluate(self, x):
-        y = np.asarray(self.function(x), dtype=float)
+        try:
+            y = np.asarray(self.function(x), dtype=float)
+        except Exception as exc:  # a user's function failing is bad input to the suite
+            raise PlantError(
+                f"plant {self.name!r} raised {type(exc).__name__}: {exc} (called with X of shape {x.shape}: "
+                f"{self.input_dim} input(s) from its bounds)"
+            ) from exc
         if y.ndim == 1:
             y = y[:, None]
+        if y.ndim != 2 or y.shape[0] != x.shape[0]:
+            raise PlantError(f"plant {self.name!r} returned shape {y.shape} for {x.shape[0]} points; "
+                             f"it must return Y[N] or Y[N, k]")
         return y
 
 
@@ -356,6 +366,11 @@ def load_plant_spec(spec: str, bounds: Sequence[Sequence[float]] | None = None) 
     if ":" not in spec:
         raise PlantError(f"plant spec {spec!r} must look like 'module:function'")
     mod_name, attr = spec.split(":", 1)
+    import os
+    import sys
+
+    if os.getcwd() not in sys.path and "" not in sys.path:  # modules in the current folder, as `python -m`
+        sys.path.insert(0, os.getcwd())
     try:
         module = importlib.import_module(mod_name)
     except ImportError as exc:
@@ -371,11 +386,15 @@ def load_plant_spec(spec: str, bounds: Sequence[Sequence[float]] | None = None) 
         return obj()
     if callable(obj):
         if bounds is None:
-            # A factory that takes no arguments and returns a Plant?
+            # A factory: callable without arguments (judged from its signature, never by
+            # calling a function that needs an argument) that returns a Plant.
             try:
-                made = obj()
-            except TypeError:
-                made = None
+                params = inspect.signature(obj).parameters.values()
+                factory = all(p.default is not p.empty or p.kind in (p.VAR_POSITIONAL, p.VAR_KEYWORD)
+                              for p in params)
+            except (TypeError, ValueError):
+                factory = False
+            made = obj() if factory else None
             if isinstance(made, Plant):
                 return made
             raise PlantError(f"plant {spec!r} is a plain function: give its bounds (--bounds)")

@@ -399,17 +399,9 @@ class RecordWriter:
 
 # ============================================================================ recorder
 def _dumps(obj) -> str:
-    return json.dumps(obj, default=_json_default)
+    from .jsonutil import dumps
 
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    return str(o)
+    return dumps(obj)
 
 
 def _f64(a) -> np.ndarray:

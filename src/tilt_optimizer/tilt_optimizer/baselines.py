@@ -23,7 +23,7 @@ def random_baseline(problem: PatternProblem, n_draws: int, rng) -> dict:
     if n_draws < 1:
         raise ValueError("the random baseline needs at least one draw")
     particles = problem.random_patterns(n_draws, rng)
-    mse = problem.fitness(particles)
+    mse, test_mse = problem.errors(particles)
     order = np.argsort(mse)
     median_idx = int(order[(len(order) - 1) // 2])
     rep = problem.score(particles[median_idx])
@@ -34,6 +34,8 @@ def random_baseline(problem: PatternProblem, n_draws: int, rng) -> dict:
         "mse_min": float(np.min(mse)),
         "mse_max": float(np.max(mse)),
         "mse_all": [float(v) for v in mse],
+        "test_mse_mean": float(np.mean(test_mse)),
+        "test_mse_median": float(np.median(test_mse)),
         "representative": "the draw with the median grid MSE",
         "representative_mse": rep.mse,
         "representative_test_mse": rep.test_mse,

@@ -42,6 +42,7 @@ class Case:
     paper: dict = field(default_factory=dict)  # the paper's figures for this case, where given
     simulation: dict | None = None  # time-response settings, where the case has one
     output_weights: str | None = None  # None: the paper's plain sum over outputs; "variance": normalized
+    spec: dict | None = None  # a user's plant given as module:function: {"spec", "bounds", "grid"}
 
     def plant(self) -> Plant:
         return self.make_plant()
@@ -60,6 +61,7 @@ class Case:
             "paper": dict(self.paper),
             "simulation": self.simulation,
             "output_weights": self.output_weights,
+            "plant_spec": self.spec,
         }
 
 
@@ -115,21 +117,35 @@ def case_names() -> list[str]:
 def get_case(name: str) -> Case:
     _load_optional()
     if name not in _CASES:
-        raise PlantError(f"unknown case {name!r}; known cases are {sorted(_CASES)} "
-                         f"(or give a plant as module:function with --bounds)")
+        raise PlantError(f"unknown case {name!r}; known cases are {sorted(_CASES)}")
     return _CASES[name]
 
 
-def custom_case(plant: Plant, n_samples: int | None = None, grid_points: int | None = None) -> Case:
-    """A case around a user's plant: N defaults to 10 per input, the grid to 31 per input."""
+#: the most validation-grid points a user's plant gets (a tensor grid grows as g^d)
+MAX_GRID_POINTS = 50_000
+
+
+def custom_case(plant: Plant, n_samples: int | None = None, grid_points: int | None = None, *,
+                spec: dict | None = None) -> Case:
+    """A case around a user's plant: N defaults to 10 per input, the grid to 31 points per
+    input (2 inputs) or as many as keep the grid under ``MAX_GRID_POINTS``."""
     d = plant.input_dim
-    n = int(n_samples) if n_samples else 10 * d
-    g = int(grid_points) if grid_points else (31 if d <= 2 else 11)
+    n = 10 * d if n_samples is None else int(n_samples)
+    if grid_points is None:
+        g = 31 if d <= 2 else max(2, int(MAX_GRID_POINTS ** (1.0 / d)))
+    else:
+        g = int(grid_points)
+    if g < 2:
+        raise ValueError("--grid needs at least 2 points per input")
+    if g**d > MAX_GRID_POINTS:
+        raise ValueError(f"a {g}^{d} validation grid has {g**d} points, more than {MAX_GRID_POINTS}; use a smaller --grid")
+    desc = f"user plant {plant.name}" + (f": {plant.description}" if plant.description else "")
     return Case(
         name=plant.name,
-        description=f"user plant {plant.name}: {plant.description}",
+        description=desc,
         make_plant=lambda: plant,
         n_samples=n,
         grid_shape=(g,) * d,
         assumptions=(f"validation grid {g} points per input", "N defaults to 10 per input"),
+        spec=spec,
     )

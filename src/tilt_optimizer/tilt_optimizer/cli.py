@@ -8,16 +8,16 @@
     tiltrotor bag info|compare|replay                  MCAP run records
 
 Progress goes to stderr and results to stdout, so ``--json`` output stays parseable.
-Errors print one line naming the problem and exit with status 2.
+Errors print one line naming the problem and exit with status 2 (``TILTROTOR_DEBUG=1``
+shows the traceback instead).
 """
 from __future__ import annotations
 
 import argparse
 import json
-import math
+import os
 import sys
 
-import numpy as np
 
 from . import __version__
 
@@ -25,18 +25,10 @@ EXIT_USAGE = 2
 
 
 def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {k: _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (np.floating, float)):
-        v = float(obj)
-        return v if math.isfinite(v) else str(v)
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    return obj
+    """Strict-JSON copy of a report (the suite's one convention: NaN/inf as null)."""
+    from tilt_msgs_py.jsonutil import to_jsonable
+
+    return to_jsonable(obj)
 
 
 def _parse_bounds(text: str | None):
@@ -60,11 +52,38 @@ def _resolve_case(args):
     from .cases import custom_case, get_case
 
     if ":" in args.case:
-        plant = load_plant_spec(args.case, _parse_bounds(args.bounds))
-        return custom_case(plant, args.samples, args.grid)
-    if args.bounds:
-        raise ValueError("--bounds is for a plant given as module:function, not for a named case")
+        bounds = _parse_bounds(args.bounds)
+        plant = load_plant_spec(args.case, bounds)
+        spec = {"spec": args.case, "bounds": bounds, "grid": args.grid}
+        return custom_case(plant, args.samples, args.grid, spec=spec)
+    for flag, value in (("--bounds", args.bounds), ("--grid", args.grid)):
+        if value is not None:
+            raise ValueError(f"{flag} is for a plant given as module:function, not for the named case {args.case!r}")
     return get_case(args.case)
+
+
+def _positive(name):
+    def parse(text):
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
+        if v < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be at least 1, got {v}")
+        return v
+    return parse
+
+
+def _int_list(name):
+    def parse(text):
+        try:
+            vals = [int(v) for v in text.split(",") if v.strip()]
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be comma-separated whole numbers, got {text!r}") from None
+        if not vals or min(vals) < 1:
+            raise argparse.ArgumentTypeError(f"{name} needs positive whole numbers, got {text!r}")
+        return vals
+    return parse
 
 
 def _summary_line(report: dict) -> str:
@@ -74,7 +93,9 @@ def _summary_line(report: dict) -> str:
     if b:
         parts.append(f"random mean {b['random']['mse_mean']:.3e} / median {b['random']['mse_median']:.3e}")
         parts.append(f"LHS {b['lhs']['mse']:.3e}  Sobol {b['sobol']['mse']:.3e}  PSO {b['pso']['mse']:.3e}")
-        parts.append(f"random mean / optimized = {report['ratio_random_mean_to_optimized']:.1f}x")
+        parts.append(f"random mean / optimized = {report['ratio_random_mean_to_optimized']:.1f}x on the grid; "
+                     f"random median / optimized = {report['ratio_random_median_to_optimized_test']:.1f}x "
+                     f"on the independent test set")
     parts.append(f"optimizer {report['wall_s']:.2f} s, {report['evaluations']} fitness evaluations")
     if report.get("time_response"):
         for lab, rms in report["time_response"]["rms_error"].items():
@@ -87,7 +108,7 @@ def cmd_optimize(args) -> int:
     from .run import progress_printer, run_case
 
     case = _resolve_case(args)
-    generations = args.generations or case.generations
+    generations = case.generations if args.generations is None else args.generations
     if not args.quiet:
         sys.stderr.write(f"tiltrotor optimize {case.name}: {case.description}\n")
     report = run_case(
@@ -164,14 +185,14 @@ def build_parser() -> argparse.ArgumentParser:
                                    "patterns, Latin hypercube, Sobol and plain PSO (eq. 18). Writes the network, "
                                    "the pattern (CSV), report.json, PNG figures and run.mcap into the run folder.")
     p.add_argument("case", help="case name (see 'tiltrotor cases') or a plant as module:function (with --bounds)")
-    p.add_argument("--samples", type=int, help="N, samples in the pattern (default: the case's)")
-    p.add_argument("--particles", type=int, help="swarm size (default 20, Table 1)")
-    p.add_argument("--generations", type=int, help="generations (default 200, Table 1)")
+    p.add_argument("--samples", type=_positive("--samples"), help="N, samples in the pattern (default: the case's)")
+    p.add_argument("--particles", type=_positive("--particles"), help="swarm size (default 20, Table 1)")
+    p.add_argument("--generations", type=_positive("--generations"), help="generations (default 200, Table 1)")
     p.add_argument("--step", type=float, help="RK4 step h of eq. (20) (default: see docs/method.md)")
     p.add_argument("--seed", type=int, default=0, help="master seed; same seed, same numbers (default 0)")
-    p.add_argument("--random-draws", type=int, default=30, help="random patterns in the baseline (default 30)")
+    p.add_argument("--random-draws", type=_positive("--random-draws"), default=30, help="random patterns in the baseline (default 30)")
     p.add_argument("--bounds", help="for module:function plants: 'lo,hi;lo,hi;...' per input")
-    p.add_argument("--grid", type=int, help="for module:function plants: validation grid points per input")
+    p.add_argument("--grid", type=_positive("--grid"), help="for module:function plants: validation grid points per input")
     p.add_argument("--out", help="run folder (default runs/<case>_seed<S>_<time>)")
     p.add_argument("--force", action="store_true", help="write into a run folder that already holds files")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a killed run from its run.mcap record")
@@ -182,35 +203,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_optimize)
 
     p = sub.add_parser("cases", help="list the cases")
-    p.add_argument("--json", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the cases as JSON")
     p.set_defaults(func=cmd_cases)
 
     p = sub.add_parser("study", help="parameter study of sample and particle numbers (paper Figures 9-10)",
                        description="Repeat DPSORK runs on a case while varying N (particles fixed at 20) and the "
                                    "particle number (N fixed at 40), as the paper's section 3.2.2; writes "
                                    "study.json and study_samples.png / study_particles.png.")
-    p.add_argument("--case", default="peaks20")
-    p.add_argument("--samples-list", type=lambda s: [int(v) for v in s.split(",")], default=[10, 20, 40, 80],
+    p.add_argument("--case", default="peaks20", help="case to study (default peaks20, as the paper)")
+    p.add_argument("--samples-list", type=_int_list("--samples-list"), default=[10, 20, 40, 80],
                    help="comma-separated N values (paper: 10..140; default 10,20,40,80)")
-    p.add_argument("--particles-list", type=lambda s: [int(v) for v in s.split(",")], default=[5, 10, 20, 40],
+    p.add_argument("--particles-list", type=_int_list("--particles-list"), default=[5, 10, 20, 40],
                    help="comma-separated particle numbers (paper: 5..45; default 5,10,20,40)")
-    p.add_argument("--repeats", type=int, default=3, help="runs per setting (paper: 30; default 3)")
-    p.add_argument("--generations", type=int, default=200)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--repeats", type=_positive("--repeats"), default=3, help="runs per setting (paper: 30; default 3)")
+    p.add_argument("--generations", type=_positive("--generations"), default=200, help="generations per run (default 200)")
+    p.add_argument("--seed", type=int, default=0, help="first seed; repeat r uses seed + r (default 0)")
     p.add_argument("--out", help="output folder (default runs/study_<case>_<time>)")
-    p.add_argument("--force", action="store_true")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--force", action="store_true", help="write into a folder that already holds files")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_study)
 
-    for modname in ("tilt_model.cli", "tilt_optimizer.launcher", "tilt_optimizer.simulate_cli",
-                    "tilt_optimizer.bag_cli", "tilt_msgs_py.bag_cli"):
-        try:
-            mod = __import__(modname, fromlist=["register"])
-        except ImportError:
-            continue
-        if hasattr(mod, "register"):
-            mod.register(sub)
+    from tilt_model import cli as model_cli
+
+    from . import bag_cli, launcher, simulate_cli
+
+    for mod in (model_cli, simulate_cli, launcher, bag_cli):
+        mod.register(sub)
     return parser
 
 
@@ -225,10 +244,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         sys.stderr.write("tiltrotor: interrupted\n")
         return 130
-    except (ValueError, RuntimeError, OSError, LookupError) as exc:
-        sys.stderr.write(f"tiltrotor {args.command}: error: {exc}\n")
+    except Exception as exc:  # noqa: BLE001 - one line naming the problem, never a traceback
+        if os.environ.get("TILTROTOR_DEBUG"):
+            raise
+        kind = "" if isinstance(exc, (ValueError, RuntimeError, OSError, LookupError)) else f"{type(exc).__name__}: "
+        sys.stderr.write(f"tiltrotor {args.command}: error: {kind}{exc}\n")
         return EXIT_USAGE
-
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -164,8 +164,10 @@ def _swarm(stepper, method, fun, bounds, *, n_particles, max_generations, step, 
     elite_x, elite_f, mean_f = [], [], []
     if resume_state is None:
         if x0 is not None:
-            x = (np.asarray(x0, dtype=float).reshape(n_particles, D) - lo) / span
-            x = np.clip(x, 0.0, 1.0)
+            x0 = np.asarray(x0, dtype=float)
+            if x0.shape != (n_particles, D):
+                raise ValueError(f"x0 must have shape (n_particles, D) = ({n_particles}, {D}), got {x0.shape}")
+            x = np.clip((x0 - lo) / span, 0.0, 1.0)
         else:
             x = rng.uniform(size=(n_particles, D))
         v = rng.uniform(-initial_velocity, initial_velocity, size=(n_particles, D))
@@ -221,7 +223,7 @@ def _swarm(stepper, method, fun, bounds, *, n_particles, max_generations, step, 
         if pb_f[g] < gb_f:
             gb_x, gb_f = pb_x[g].copy(), float(pb_f[g])
         stop = record(gen)
-    nit = len(elite_f) + (start - 1 if resume_state is not None else 0)
+    nit = len(elite_f) + (start if resume_state is not None else 0)  # generations evaluated in all
     return SwarmResult(
         x=lo + gb_x * span,
         fun=gb_f,

@@ -113,11 +113,12 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
     for name, (key, field, ls) in styles.items():
         if key in b:
             ax.axhline(b[key][field], ls=ls, color="gray", lw=1)
-            ax.text(gens[-1], b[key][field], f" {name}", va="center", fontsize=8, color="gray")
+            ax.text(gens[-1] * 1.01, b[key][field], f" {name}", va="center", fontsize=8, color="gray")
+    ax.set_xlim(1, gens[-1] * 1.3)  # room for the baselines' labels at the right
     ax.set_xlabel("generation")
     ax.set_ylabel("grid MSE (sum over outputs)")
     ax.set_title(f"{case.name}: elite convergence")
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
     fig.savefig(run_dir / "convergence.png", dpi=90)
     plt.close(fig)

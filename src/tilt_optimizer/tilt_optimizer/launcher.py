@@ -127,7 +127,7 @@ def _call(executor_spin_ok, client, request, timeout_s: float, what: str):
 
 
 def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: int = 1, options: dict | None = None,
-           out_dir=None, timeout_s: float = 600.0, quiet: bool = False) -> dict:
+           out_dir=None, timeout_s: float = 900.0, quiet: bool = False) -> dict:
     """Run ``case`` through the node suite; returns the optimizer's report plus ``launch``."""
     env = _ros_env()
     import rclpy
@@ -277,17 +277,18 @@ def _cmd_launch(args) -> int:
 
 def register(sub) -> None:
     p = sub.add_parser("launch", help="run a case through the ROS 2 node suite (model, optimizer, surrogate)",
-                       description=__doc__, formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
+                       description=__doc__.replace("``", "'"),
+                       formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     p.add_argument("case", help="case name (see 'tiltrotor cases')")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=0, help="master seed (default 0); same seed, same numbers")
     p.add_argument("--in-process", action="store_true", help="all nodes in one executor in this process")
     p.add_argument("--model-nodes", type=int, default=1, help="spread each generation over K model nodes")
-    p.add_argument("--samples", type=int)
-    p.add_argument("--particles", type=int)
-    p.add_argument("--generations", type=int)
-    p.add_argument("--no-figures", action="store_true")
+    p.add_argument("--samples", type=int, help="N, samples in the pattern (default: the case's)")
+    p.add_argument("--particles", type=int, help="swarm size (default 20)")
+    p.add_argument("--generations", type=int, help="generations (default 200)")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--out", help="run folder (default: runs/<case>_seed<S>_<time>)")
     p.add_argument("--timeout", type=float, default=900.0, help="s to wait for the run (default 900)")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_cmd_launch)

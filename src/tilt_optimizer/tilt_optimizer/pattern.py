@@ -181,6 +181,16 @@ class PatternProblem:
 
     __call__ = fitness
 
+    def errors(self, particles) -> tuple[np.ndarray, np.ndarray]:
+        """Grid MSE and independent test-set MSE of every particle's network, ``(P,)`` each."""
+        patterns = self.patterns(particles)
+        fit, _, ok = self._train(patterns)
+        grid_err = predict_grid_batch(fit, self.grid_axes_unit) - self.grid_truth[None]
+        test_err = predict_batch(fit, (self.test_points - self.lower) / self.span) - self.test_truth[None]
+        grid = np.mean((grid_err * grid_err) @ self.output_weights, axis=1)
+        test = np.mean((test_err * test_err) @ self.output_weights, axis=1)
+        return np.where(ok, grid, np.inf), np.where(ok, test, np.inf)
+
     def score(self, pattern) -> PatternScore:
         """Train the network on one pattern and report grid and test errors."""
         pattern = np.asarray(pattern, dtype=float).reshape(1, self.n_samples, self.d)

@@ -7,8 +7,8 @@ same numbers for the same seed.
 from __future__ import annotations
 
 import csv
-import json
 import platform
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -16,7 +16,8 @@ from typing import Callable
 
 import numpy as np
 
-from tilt_model.plant import Plant, PlantError
+from tilt_model.plant import Plant
+from tilt_msgs_py.jsonutil import dumps
 
 from . import __version__
 from .baselines import pso_baseline, qmc_baseline, random_baseline
@@ -123,31 +124,73 @@ def run_case(
         from tilt_msgs_py.record import load_resume
 
         resumed = load_resume(Path(resume))  # config, SwarmState, elite/mean history
+        if resumed.record is not None and resumed.record.result is not None:
+            raise RunFolderError(f"{resume} holds a finished run (its record has the result); "
+                                 f"--resume continues only a run that was cut short")
         cfg = resumed.config
-        case = cfg["case"]["name"]
+        recorded_case = cfg["case"]["name"]
+        wanted = case.name if isinstance(case, Case) else case
+        if wanted is not None and wanted != recorded_case:
+            raise ValueError(f"{resume} is a run of {recorded_case!r}, not of {wanted!r}")
+        spec = cfg.get("plant_spec")
+        if spec:  # a user's module:function plant: rebuild it the same way
+            from tilt_model.plant import load_plant_spec
+
+            from .cases import custom_case
+
+            case = custom_case(load_plant_spec(spec["spec"], spec.get("bounds")), cfg["samples"],
+                               spec.get("grid"), spec=spec)
+        else:
+            case = recorded_case
         seed, samples, particles = cfg["seed"], cfg["samples"], cfg["particles"]
         generations, step, random_draws = cfg["generations"], cfg["rk4_step"], cfg["random_draws"]
         out_dir, force = resume, True
     if isinstance(case, str):
         case = get_case(case)
     plant = model if model is not None else case.plant()
-    n_samples = int(samples or case.n_samples)
-    n_particles = int(particles or case.n_particles)
-    n_generations = int(generations or case.generations)
+    n_samples = int(case.n_samples if samples is None else samples)
+    n_particles = int(case.n_particles if particles is None else particles)
+    n_generations = int(case.generations if generations is None else generations)
     h = float(step if step is not None else DEFAULT_STEP)
+    # Everything that can be checked cheaply is checked before a run folder exists.
     if n_particles < 1 or n_generations < 1:
-        raise ValueError("--particles and --generations must be at least 1")
+        raise ValueError(f"--particles and --generations must be at least 1 (got {n_particles} and {n_generations})")
+    if n_samples < plant.input_dim + 1:
+        raise ValueError(f"N = {n_samples} samples is too few for {plant.input_dim} inputs: "
+                         f"need at least {plant.input_dim + 1}")
     if not h > 0:
         raise ValueError("the RK4 step must be positive")
     if random_draws < 1:
         raise ValueError("random_draws must be at least 1")
     run_dir = None
+    created = False
     if write:
-        run_dir = prepare_run_dir(out_dir or _default_run_dir(case.name, seed), force=force)
+        target = Path(out_dir or _default_run_dir(case.name, seed))
+        created = not target.exists()
+        run_dir = prepare_run_dir(target, force=force)
         if recorder is None and record:
             from tilt_msgs_py.record import RunRecorder
 
             recorder = RunRecorder(run_dir / "run.mcap", resumed=resumed)
+    reached = {"generation": 0}
+    try:
+        return _run(case, plant, recorder, run_dir, seed=seed, model=model, n_samples=n_samples,
+                    n_particles=n_particles, n_generations=n_generations, h=h, random_draws=random_draws,
+                    baselines=baselines, figures=figures, write=write, progress=progress, resumed=resumed,
+                    reached=reached)
+    except BaseException:
+        if recorder is not None:
+            recorder.close()
+        # A folder this call made, whose run failed before its first generation (bad input,
+        # a plant that cannot answer), is removed so that the corrected command is not
+        # refused; a run that recorded progress keeps everything (it can be resumed).
+        if created and run_dir is not None and reached["generation"] == 0 and resumed is None:
+            shutil.rmtree(run_dir, ignore_errors=True)
+        raise
+
+
+def _run(case, plant, recorder, run_dir, *, seed, model, n_samples, n_particles, n_generations, h, random_draws,
+         baselines, figures, write, progress, resumed, reached) -> dict:
     if recorder is not None:
         plant = recorder.wrap_plant(plant)
 
@@ -170,6 +213,8 @@ def run_case(
         "software": {"tilt_optimizer": __version__, "python": platform.python_version(),
                      "numpy": np.__version__},
     }
+    if case.spec:
+        config["plant_spec"] = case.spec
     if recorder is not None:
         recorder.config(config)
 
@@ -178,6 +223,7 @@ def run_case(
     low, span = np.tile(problem.lower, n_samples), np.tile(problem.span, n_samples)
 
     def callback(state):
+        reached["generation"] = state.generation
         finite = state.fitness[np.isfinite(state.fitness)]
         info = {
             "elite_mse": state.gbest_f,
@@ -236,6 +282,9 @@ def run_case(
                                  seed=np.random.default_rng(streams[4]))
         report["baselines"] = {"random": rand, "lhs": lhs, "sobol": sob, "pso": ps}
         report["ratio_random_mean_to_optimized"] = rand["mse_mean"] / best.mse if best.mse > 0 else float("inf")
+        # the same on the test set the optimizer never saw (the fairer ratio)
+        report["ratio_random_median_to_optimized_test"] = (rand["test_mse_median"] / best.test_mse
+                                                           if best.test_mse > 0 else float("inf"))
         scores.update(random=rand_rep, lhs=lhs_sc, sobol=sob_sc, pso=ps_sc)
     sim = None
     if case.simulation is not None and model is None:
@@ -261,7 +310,7 @@ def run_case(
 
             report["figures"] = figs.write_run_figures(run_dir, case, problem, scores, report, sim)
         with open(run_dir / "report.json", "w") as fh:
-            json.dump(report, fh, indent=1)
+            fh.write(dumps(report, indent=1))
             fh.write("\n")
     if recorder is not None:
         recorder.close()

@@ -187,13 +187,13 @@ def register(sub) -> None:
     import argparse
 
     p = sub.add_parser("simulate", help="short-period time response and dynamic-inversion loop (XV-15)",
-                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("which", choices=["short-period", "ndi"])
-    p.add_argument("--seed", type=int, default=0)
+                       description=__doc__.replace("``", "'"), formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("which", choices=["short-period", "ndi"], help="the time response or the NDI loop")
+    p.add_argument("--seed", type=int, default=0, help="seed of the optimization (default 0)")
     p.add_argument("--run", help="use the networks of an earlier xv15-short-period run folder")
     p.add_argument("--generations", type=int, help="DPSORK generations when optimizing (default 200)")
     p.add_argument("--out", help="run folder for the optimization (default runs/...)")
     p.add_argument("--force", action="store_true", help="overwrite earlier simulation files in the run folder")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=cmd_simulate)

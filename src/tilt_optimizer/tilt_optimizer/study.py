@@ -7,12 +7,13 @@ and the mean, minimum and maximum of the final elite MSE (right).
 """
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
+
+from tilt_msgs_py.jsonutil import dumps
 
 from .cases import get_case
 from .dpsork import dpsork
@@ -90,5 +91,5 @@ def run_study(*, case="peaks20", samples=(10, 20, 40, 80), particles=(5, 10, 20,
     result["figures"] = ["study_samples.png", "study_particles.png"]
     result["run_dir"] = str(run_dir)
     with open(run_dir / "study.json", "w") as fh:
-        json.dump(result, fh, indent=1)
+        fh.write(dumps(result, indent=1))
     return result

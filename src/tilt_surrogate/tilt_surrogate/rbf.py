@@ -151,7 +151,6 @@ def fit_batch(
     if Z.ndim != 3 or Y.ndim != 3 or Z.shape[:2] != Y.shape[:2]:
         raise ValueError(f"fit_batch wants Z[P, N, d] and Y[P, N, k], got {Z.shape} and {Y.shape}")
     P, N, _ = Z.shape
-    k = Y.shape[2]
     width = spread_to_width(spread)
     K = _design(Z, Z, width)  # (P, N, N): column j = neuron centred on sample j
     ones = np.ones((P, N, 1))
@@ -491,10 +490,13 @@ class RBFNetwork:
             net.train_mse_ = float(tr.get("train_mse", float("nan")))
             net.width_ = float(data["width"])
             d, k = len(ins), len(outs)
-            net.centers_ = np.array(data["centers"], dtype=float).reshape(-1, d)
-            m = net.centers_.shape[0]
-            net.weights_ = np.array(data["weights"], dtype=float).reshape(m, k)
-            net.bias_ = np.array(data["bias"], dtype=float).reshape(k)
+            net.centers_ = np.array(data["centers"], dtype=float)
+            m = net.centers_.shape[0] if net.centers_.ndim == 2 else -1
+            net.weights_ = np.array(data["weights"], dtype=float)
+            net.bias_ = np.array(data["bias"], dtype=float)
+            if net.centers_.shape != (m, d) or net.weights_.shape != (m, k) or net.bias_.shape != (k,):
+                raise ValueError(f"centers {net.centers_.shape}, weights {net.weights_.shape} and bias "
+                                 f"{net.bias_.shape} do not fit {d} inputs and {k} outputs")
         except (KeyError, TypeError, ValueError) as exc:
             raise NetworkFileError(f"{source} is damaged or incomplete: {exc!r}") from exc
         if not (np.all(net.upper_ > net.lower_) and net.width_ > 0):
