@@ -110,15 +110,11 @@ def test_plants_parameter_restricts(ros):
     assert call(ros, cv.evaluate_request("peaks", [], np.array([[0.0, 20.0]]))).success
 
 
-@pytest.mark.parametrize("name", ["xv15", "peaks20", "xv15-early"])
-def test_serves_xv15_and_case_plants(ros, name):
+@pytest.mark.parametrize("name", ["xv15", "peaks", "xv15-early", "xv15-short-period"])
+def test_serves_xv15_and_its_paper_slices(ros, name):
     from tilt_model.model_node import resolve_plant
-    from tilt_model.plant import PlantError
 
-    try:
-        local = resolve_plant(name)
-    except PlantError:
-        pytest.skip(f"{name} is not available in this tree")
+    local = resolve_plant(name)
     X = np.random.default_rng(4).uniform(local.bounds[:, 0], local.bounds[:, 1], size=(6, local.input_dim))
     resp = call(ros, cv.evaluate_request(name, local.input_names, X))
     assert resp.success, resp.error

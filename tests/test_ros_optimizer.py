@@ -54,10 +54,8 @@ def test_same_numbers_as_in_process(ctx, model_nodes):
 
 
 def test_case_plant_through_the_service(ctx, model_nodes):
-    from tilt_optimizer.cases import case_names, get_case
+    from tilt_optimizer.cases import get_case
 
-    if "xv15-early" not in case_names():
-        pytest.skip("no XV-15 cases in this tree")
     local = get_case("xv15-early").plant()
     X = _points(local, 30, seed=8)
     with RosModelPlant("xv15-early", context=ctx, namespaces=["/m1"], timeout=10.0) as remote:

@@ -129,23 +129,12 @@ def test_reload_on_parameter_change(ros, files):
         node.set_parameters([Parameter("network_file", value=str(files["dir"] / "a.json"))])
 
 
-def _inverse_core():
-    try:
-        from tilt_surrogate.inverse import solve_inverse
-    except ImportError:
-        return None
-    return solve_inverse
-
-
 def test_inverse_service_and_state_command_loop(ros, files):
     node = ros["node"]
     # Van der Pol: x1_dot = x2, so with x1 held the control x2 that gives x1_dot = 0.7 is ~0.7
     req = cv.solve_inverse_request(["x1"], [[0.5], [-1.0]], ["x1_dot"], [[0.7], [-1.2]], ["x2"])
-    core = _inverse_core()
-    if core is None:
-        resp = ros_env.call(ros["ex"], ros["inverse"], req)
-        assert not resp.success and "inverse model not available" in resp.error
-        return
+    from tilt_surrogate.inverse import solve_inverse as core
+
     res = node.set_parameters([Parameter("network_file", value=str(files["dir"] / "vdp.json"))])
     assert res[0].successful, res[0].reason
     try:
@@ -164,7 +153,7 @@ def test_inverse_service_and_state_command_loop(ros, files):
         # out of reach: x2_dot at x1 = 0.5 stays near -0.5; a control saturates, no row converges
         far = ros_env.call(ros["ex"], ros["inverse"],
                            cv.solve_inverse_request(["x1"], [[0.5]], ["x2_dot"], [[5.0]], ["x2"]))
-        assert not far.success and "no row converged" in far.error
+        assert not far.success and "1 of 1 row(s) did not converge" in far.error
         assert list(far.saturated) == [True] and list(far.converged) == [False]
         # the in-loop topic: one ControlCommand per StateCommand, stamp copied
         n0 = len(ros["controls"])

@@ -9,7 +9,7 @@ Topics (published)
     ``model_batches`` (tilt_interfaces/msg/ModelBatch): every answered batch.
 Parameters
     ``plants`` (string[], default []): names this node serves; empty = every plant of
-    ``tilt_model.plant_names()`` and every case of ``tilt_optimizer.cases`` (if importable).
+    ``tilt_model.plant_names()`` (the benchmark fields, ``xv15`` and its paper slices).
     ``max_batch`` (int, default 100000): the largest batch (rows) one request may carry.
     ``check_bounds`` (bool, default true): refuse inputs outside the plant's ranges.
     ``publish_batches`` (bool, default true): publish ``model_batches``.
@@ -18,13 +18,10 @@ All logic is in the plants (:mod:`tilt_model.plant`); this node only translates 
 """
 from __future__ import annotations
 
-import os
 import threading
 import time
 
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from tilt_interfaces.msg import ModelBatch
@@ -33,44 +30,15 @@ from tilt_interfaces.srv import EvaluateModel
 from tilt_model import get_plant, plant_names
 from tilt_model.plant import Plant, PlantError
 from tilt_msgs_py import conversions as cv
+from tilt_msgs_py.ros_setup import spin_node
 
 __all__ = ["ModelNode", "main", "resolve_plant"]
 
 
-def _case_plant(name: str) -> Plant | None:
-    """The plant of case ``name`` if tilt_optimizer's cases know it, else None."""
-    try:
-        from tilt_optimizer.cases import case_names, get_case
-    except Exception:  # noqa: BLE001 - tilt_optimizer absent or broken: cases are optional
-        return None
-    try:
-        if name not in case_names():
-            return None
-        return get_case(name).plant()
-    except Exception:  # noqa: BLE001
-        return None
-
-
-def _case_names() -> list[str]:
-    try:
-        from tilt_optimizer.cases import case_names
-
-        return list(case_names())
-    except Exception:  # noqa: BLE001
-        return []
-
-
 def resolve_plant(name: str) -> Plant:
-    """A plant by plant name, else by case name; :class:`PlantError` when neither knows it."""
-    if name in plant_names():
-        return get_plant(name)
-    p = _case_plant(name)
-    if p is not None:
-        return p
-    raise PlantError(
-        f"unknown plant {name!r}; known plants are {plant_names()}"
-        + (f", cases are {_case_names()}" if _case_names() else "")
-    )
+    """The plant ``name`` (``tilt_model.get_plant``: the benchmark fields, ``xv15`` and the
+    paper's XV-15 slices such as ``xv15-early``); :class:`PlantError` when unknown."""
+    return get_plant(name)
 
 
 class ModelNode(Node):
@@ -180,18 +148,7 @@ class ModelNode(Node):
 
 def main(args=None):
     """``ros2 run tilt_model model_node`` entry point."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    node = ModelNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-
+    spin_node(ModelNode, args)
 
 if __name__ == "__main__":
     main()

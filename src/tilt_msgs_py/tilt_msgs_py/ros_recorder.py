@@ -26,6 +26,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .record import RecordWriter, msg_to_dict
+from .ros_setup import localhost_default
 
 __all__ = ["RecorderNode", "SUBSCRIBED", "surrogate_predictor", "main"]
 
@@ -112,6 +113,7 @@ class surrogate_predictor:  # noqa: N801 - used as a context manager
         from rclpy.parameter import Parameter
         from tilt_interfaces.srv import PredictForward
 
+        localhost_default()
         self._ctx = Context()
         rclpy.init(context=self._ctx)
         self._nodes = []
@@ -167,6 +169,7 @@ def main(argv=None) -> int:
     if Path(args.out).exists():
         sys.stderr.write(f"tilt_recorder: error: {args.out} exists; not writing over it\n")
         return 2
+    localhost_default()
     rclpy.init()
     node = RecorderNode(args.out, topics=args.topics)
     try:

@@ -38,7 +38,9 @@ NODES = (("tilt_model", "model_node", "model_node"),
 
 
 def _ros_env() -> dict:
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from tilt_msgs_py.ros_setup import localhost_default
+
+    localhost_default()
     os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
     env = dict(os.environ)
     # The child processes must import the same suite packages as this process, also when
@@ -147,6 +149,10 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
     if model_nodes < 1:
         raise ValueError("--model-nodes must be at least 1")
     namespaces = [""] if model_nodes == 1 else [f"/model{i}" for i in range(model_nodes)]
+    # The optimizer node writes only inside its out_dir parameter: make that the run
+    # folder's parent, and ask for the folder by name.
+    runs_base = str(Path(out_dir).resolve().parent) if out_dir else str(Path("runs").resolve())
+    run_name = Path(out_dir).name if out_dir else ""
     t0 = time.perf_counter()
     ctx = Context()
     rclpy.init(context=ctx)
@@ -164,7 +170,7 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
             for ns in namespaces:
                 local_nodes.append(ModelNode(context=ctx, namespace=ns or "/"))
             local_nodes.append(OptimizerNode(context=ctx, parameter_overrides=[
-                Parameter("model_namespaces", value=namespaces)]))
+                Parameter("model_namespaces", value=namespaces), Parameter("out_dir", value=runs_base)]))
             surrogate = SurrogateNode(context=ctx)
             local_nodes.append(surrogate)
             for n in local_nodes:
@@ -176,7 +182,8 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
                 args = ["-r", f"__ns:={ns}"] if ns else []
                 procs.start(f"model_node{ns.replace('/', '_')}", _node_command("tilt_model", "model_node", args), env)
             procs.start("optimizer_node", _node_command(
-                "tilt_optimizer", "optimizer_node", ["-p", f"model_namespaces:={json.dumps(namespaces)}"]), env)
+                "tilt_optimizer", "optimizer_node", ["-p", f"model_namespaces:={json.dumps(namespaces)}",
+                                                     "-p", f"out_dir:={runs_base}"]), env)
             procs.start("surrogate_node", _node_command("tilt_surrogate", "surrogate_node", []), env)
             mode = "processes"
         client_node = Node("tilt_launcher", context=ctx)
@@ -216,7 +223,7 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
         req = RunCase.Request()
         req.case_name, req.seed = case, int(seed)
         req.options_json = json.dumps(options or {})
-        req.out_dir = str(out_dir or "")
+        req.out_dir = run_name
         t_run = time.perf_counter()
         resp = _call(alive, run_cli, req, timeout_s, "run_case")
         if not resp.success:

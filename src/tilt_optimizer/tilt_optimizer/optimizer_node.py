@@ -29,20 +29,18 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import threading
 from pathlib import Path
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
-from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor
 from rclpy.node import Node
 from tilt_interfaces.msg import OptimizerProgress, RunConfig, RunResult
 from tilt_interfaces.srv import RunCase
 
 from tilt_msgs_py import conversions as cv
+from tilt_msgs_py.ros_setup import spin_node
 
 from .ros_client import RosModelPlant
 
@@ -50,7 +48,10 @@ __all__ = ["OptimizerNode", "main", "RUN_OPTIONS"]
 
 #: run_case keyword arguments a RunCase request may set through options_json
 RUN_OPTIONS = ("samples", "particles", "generations", "step", "random_draws", "baselines", "figures",
-               "write", "record", "force")
+               "write", "record")
+#: size limits a request must stay within (parameters max_samples, max_particles, max_generations)
+LIMITS = {"samples": ("max_samples", 500), "particles": ("max_particles", 200),
+          "generations": ("max_generations", 2000), "random_draws": ("max_random_draws", 1000)}
 
 
 def _json_default(o):
@@ -90,7 +91,10 @@ class OptimizerNode(Node):
         self.declare_parameter("model_timeout", 30.0, ParameterDescriptor(description="s per model call attempt"))
         self.declare_parameter("model_retries", 3, ParameterDescriptor(description="retries per model call"))
         self.declare_parameter("out_dir", "", ParameterDescriptor(
-            description="parent folder of run folders ('' = run_case's default runs/)"))
+            description="parent folder of run folders ('' = runs/ in the working folder); a request's "
+                        "out_dir must lie inside it, and an existing non-empty folder is never overwritten"))
+        for param, default in LIMITS.values():
+            self.declare_parameter(param, default, ParameterDescriptor(description=f"largest {param[4:]} a request may ask for"))
         self.progress_pub = self.create_publisher(OptimizerProgress, "optimizer_progress", 100)
         self.config_pub = self.create_publisher(RunConfig, "run_config", 10)
         self.result_pub = self.create_publisher(RunResult, "run_result", 10)
@@ -163,15 +167,15 @@ class OptimizerNode(Node):
             unknown = sorted(set(options) - set(RUN_OPTIONS))
             if unknown:
                 raise ValueError(f"unknown option(s) {unknown}; allowed are {list(RUN_OPTIONS)}")
+            for key, (param, _) in LIMITS.items():
+                limit = int(self.get_parameter(param).value)
+                if key in options and not (isinstance(options[key], int) and 1 <= options[key] <= limit):
+                    raise ValueError(f"{key} must be a whole number from 1 to {limit} (parameter {param}), "
+                                     f"got {options[key]!r}")
             case = get_case(case_name)
+            out_dir = self._run_dir(str(req.out_dir), case.name, seed)
         except Exception as exc:  # noqa: BLE001
             return self._fail(resp, f"bad request: {exc}")
-        out_dir = str(req.out_dir) or None
-        if out_dir is None and str(self.get_parameter("out_dir").value):
-            from datetime import datetime
-
-            stamp = datetime.now().strftime("%Y%m%d_%H%M%S")
-            out_dir = str(Path(str(self.get_parameter("out_dir").value)) / f"{case.name}_seed{seed}_{stamp}")
         self.get_logger().info(f"run_case {case_name} seed={seed} options={options}")
         try:
             model = self.make_model(case)
@@ -198,6 +202,20 @@ class OptimizerNode(Node):
         self.get_logger().info(f"run_case {case_name} done: mse={report.get('optimized', {}).get('mse')}")
         return resp
 
+    def _run_dir(self, requested: str, case_name: str, seed: int) -> str:
+        """The run folder: inside the node's ``out_dir`` (default ``runs/``), never elsewhere."""
+        from datetime import datetime
+
+        base = Path(str(self.get_parameter("out_dir").value) or "runs").resolve()
+        if not requested:
+            stamp = datetime.now().strftime("%Y%m%d-%H%M%S")
+            return str(base / f"{case_name}_seed{seed}_{stamp}")
+        path = Path(requested)
+        path = (path if path.is_absolute() else base / path).resolve()
+        if path != base and base not in path.parents:
+            raise ValueError(f"out_dir {requested!r} is outside the node's out_dir {str(base)!r}")
+        return str(path)
+
     def _fail(self, resp, error: str):
         self.get_logger().error(error)
         resp.success = False
@@ -213,21 +231,7 @@ class OptimizerNode(Node):
 
 def main(args=None):
     """``ros2 run tilt_optimizer optimizer_node`` entry point."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    node = OptimizerNode()
-    executor = MultiThreadedExecutor(num_threads=4)
-    executor.add_node(node)
-    try:
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-
+    spin_node(OptimizerNode, args, threads=4)
 
 if __name__ == "__main__":
     main()

@@ -51,18 +51,10 @@ class ModelServiceError(RuntimeError):
 
 
 def template_plant(name: str) -> Plant:
-    """The in-process plant (or case plant) called ``name``: the client's metadata source."""
-    from tilt_model import get_plant, plant_names
+    """The in-process plant called ``name``: the client's source of names, units, bounds."""
+    from tilt_model import get_plant
 
-    if name in plant_names():
-        return get_plant(name)
-    try:
-        from .cases import case_names, get_case
-    except ImportError:
-        case_names = None
-    if case_names is not None and name in case_names():
-        return get_case(name).plant()
-    raise PlantError(f"unknown plant or case {name!r}; known plants are {plant_names()}")
+    return get_plant(name)
 
 
 def _ns_service(ns: str, service: str) -> str:
@@ -116,6 +108,7 @@ class RosModelPlant(Plant):
         self.n_calls = 0  # service calls answered
         self.n_retries = 0
         self._closed = False
+        self.spin_error: Exception | None = None
         if not namespaces:
             namespaces = ("",)
         self.node = Node(node_name or f"tilt_model_client_{next(_ids)}", context=context)
@@ -132,8 +125,13 @@ class RosModelPlant(Plant):
         try:
             while not self._closed and self.node.context.ok():
                 self._executor.spin_once(timeout_sec=0.05)
-        except Exception:  # noqa: BLE001 - context shut down under us: stop spinning
-            pass
+        except Exception as exc:  # noqa: BLE001 - kept, so a later call says why nothing answers
+            if not self._closed and self.node.context.ok():
+                self.spin_error = exc
+                try:
+                    self.node.get_logger().error(f"model client spin thread stopped: {type(exc).__name__}: {exc}")
+                except Exception:  # noqa: BLE001
+                    pass
 
     def close(self) -> None:
         """Stop the spin thread and destroy the client node (idempotent)."""
@@ -196,6 +194,8 @@ class RosModelPlant(Plant):
     def _evaluate(self, x: np.ndarray):
         if self._closed:
             raise ModelServiceError("this RosModelPlant is closed")
+        if self.spin_error is not None:
+            raise ModelServiceError(f"the model client's spin thread stopped: {self.spin_error!r}")
         for _ in range(3):
             try:
                 return self._evaluate_parts(x)

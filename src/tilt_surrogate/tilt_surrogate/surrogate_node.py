@@ -21,19 +21,17 @@ All logic is in tilt_surrogate's cores (rbf.py, inverse.py); this node translate
 """
 from __future__ import annotations
 
-import os
 import threading
 
 import numpy as np
-import rclpy
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from tilt_interfaces.msg import ControlCommand, NetworkDescription, StateCommand
 from tilt_interfaces.srv import PredictForward, SolveInverse
 
 from tilt_msgs_py import conversions as cv
+from tilt_msgs_py.ros_setup import spin_node
 from tilt_surrogate.rbf import NetworkFileError, RBFNetwork
 
 __all__ = ["SurrogateNode", "main", "NETWORK_QOS"]
@@ -208,8 +206,10 @@ class SurrogateNode(Node):
         resp.wanted_names = wanted_names
         resp.residual = cv.float64_array(r["residual"])
         resp.converged = [bool(v) for v in r["converged"]]
-        resp.success = bool(r["converged"].any()) or n == 0
-        resp.error = "" if resp.success else "no row converged"
+        # success means every row reached its wanted output; per-row flags say which did not
+        resp.success = bool(r["converged"].all())
+        bad = int((~r["converged"]).sum())
+        resp.error = "" if resp.success else f"{bad} of {n} row(s) did not converge (see converged, saturated)"
         return resp
 
     def _on_state_command(self, msg):
@@ -236,18 +236,7 @@ class SurrogateNode(Node):
 
 def main(args=None):
     """``ros2 run tilt_surrogate surrogate_node --ros-args -p network_file:=...`` entry point."""
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    rclpy.init(args=args)
-    node = SurrogateNode()
-    try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-
+    spin_node(SurrogateNode, args)
 
 if __name__ == "__main__":
     main()
