@@ -18,6 +18,6 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.10",
     entry_points={
-        "console_scripts": [],
+        "console_scripts": ["tilt_recorder = tilt_msgs_py.ros_recorder:main"],
     },
 )

@@ -18,6 +18,8 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .jsonutil import dumps
+
 __all__ = [
     "ConversionError",
     "float64_array",
@@ -321,16 +323,8 @@ def optimizer_progress(case_name: str, generation: int, *, elite_fitness: float,
         msg.elite_pattern, msg.rows, msg.cols = array.array("d"), 0, len(msg.input_names)
     msg.evaluations = int(evaluations)
     msg.wall_time = float(wall_time)
-    msg.info_json = json.dumps(info, default=_json_default) if info else ""
+    msg.info_json = dumps(info) if info else ""
     return msg
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    return str(o)
 
 
 def network_description(net, source: str = "", *, stamp=None, msg=None):
@@ -347,7 +341,7 @@ def network_description(net, source: str = "", *, stamp=None, msg=None):
     _set_header(msg.header, stamp)
     msg.source = str(source)
     d = net.to_dict() if hasattr(net, "to_dict") else dict(net)
-    msg.network_json = json.dumps(d, default=_json_default)
+    msg.network_json = dumps(d)
     msg.format_version = f"{d.get('format', '')}/{d.get('version', '')}"
     ins, outs = d.get("inputs", []), d.get("outputs", [])
     msg.input_names = [str(v["name"]) for v in ins]
@@ -380,7 +374,7 @@ def json_message(msg_type, payload, *, stamp=None, **extra):
     """Fill a JSON-carrying message (``RunConfig`` / ``RunResult``): ``json`` + header + extras."""
     msg = msg_type() if isinstance(msg_type, type) else msg_type
     _set_header(msg.header, stamp)
-    msg.json = payload if isinstance(payload, str) else json.dumps(payload, default=_json_default)
+    msg.json = payload if isinstance(payload, str) else dumps(payload)
     for k, v in extra.items():
         setattr(msg, k, v)
     return msg

@@ -32,7 +32,6 @@ import math
 import threading
 from pathlib import Path
 
-import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
@@ -40,6 +39,7 @@ from tilt_interfaces.msg import OptimizerProgress, RunConfig, RunResult
 from tilt_interfaces.srv import RunCase
 
 from tilt_msgs_py import conversions as cv
+from tilt_msgs_py.jsonutil import dumps, to_jsonable
 from tilt_msgs_py.ros_setup import spin_node
 
 from .ros_client import RosModelPlant
@@ -52,31 +52,6 @@ RUN_OPTIONS = ("samples", "particles", "generations", "step", "random_draws", "b
 #: size limits a request must stay within (parameters max_samples, max_particles, max_generations)
 LIMITS = {"samples": ("max_samples", 500), "particles": ("max_particles", 200),
           "generations": ("max_generations", 2000), "random_draws": ("max_random_draws", 1000)}
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return str(o)
-    return repr(o)
-
-
-def _clean(o):
-    """JSON-safe copy: NaN/inf as None (JSON has no NaN)."""
-    if isinstance(o, float):
-        return o if math.isfinite(o) else None
-    if isinstance(o, dict):
-        return {str(k): _clean(v) for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_clean(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _clean(o.tolist())
-    if isinstance(o, np.generic):
-        return _clean(o.item())
-    return o
 
 
 class OptimizerNode(Node):
@@ -181,7 +156,7 @@ class OptimizerNode(Node):
             model = self.make_model(case)
         except Exception as exc:  # noqa: BLE001
             return self._fail(resp, f"cannot create the model client: {exc}")
-        self.config_pub.publish(cv.json_message(RunConfig, _clean({
+        self.config_pub.publish(cv.json_message(RunConfig, to_jsonable({
             "case": case.name, "seed": seed, "options": options, "out_dir": out_dir,
             "model_plant": model.plant_name, "model_services": model.service_names,
             "model_timeout_s": model.timeout, "model_retries": model.retries,
@@ -195,7 +170,7 @@ class OptimizerNode(Node):
             model.close()
         resp.success = True
         resp.error = ""
-        resp.report_json = json.dumps(_clean(report), default=_json_default)
+        resp.report_json = dumps(report)
         resp.run_dir = str(report.get("run_dir") or "")
         self.result_pub.publish(cv.json_message(RunResult, resp.report_json, success=True, error="",
                                                 run_dir=resp.run_dir))
