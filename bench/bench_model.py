@@ -1,6 +1,6 @@
 """Benchmark: full XV-15 model evaluations per second, batched vs a per-point loop.
 
-    PYTHONPATH=src/tilt_model python bench/bench_model.py [--n 10000] [--loop 200]
+    PYTHONPATH=src/tilt_model python bench/bench_model.py [--n 10000] [--loop 200] [--workers 2]
 
 Two sets of 10,000 points: "cases" -- the paper's sampling domains (section 4: nacelle
 30 deg, u 37.9-79.6 m/s x delta_lon and delta_ele; nacelle 70 deg, u 64-90 m/s x
@@ -9,6 +9,8 @@ at the corridor trims -- and "envelope", uniform over the plant's whole input bo
 The baseline is a plain Python loop calling the same plant one point at a time, over a
 random subset (``--loop`` points) and scaled.  Both run in this process, on this
 machine; each figure is the best of a few repeats (the batch of 3, the loop of 2).
+A second line per set evaluates the same batch on ``--workers`` processes
+(``XV15Plant(workers=n)``), which gives the same numbers bit for bit.
 """
 from __future__ import annotations
 
@@ -75,22 +77,35 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", type=int, default=10_000)
     ap.add_argument("--loop", type=int, default=200)
-    ap.add_argument("--threads", type=int, default=None, help="worker threads (default 1)")
+    ap.add_argument("--workers", type=int, default=os.cpu_count() or 1,
+                    help="processes for the parallel batch line (default: the CPU count)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
-    plant = XV15Plant(threads=args.threads)
+    plant = XV15Plant()
     rng = np.random.default_rng(2024)
     from tilt_model.xv15 import params as P
     print(f"XV-15 model: K={P.N_AZIMUTH} azimuth x {P.N_RADIAL} radial (Gauss) per rotor, "
           f"inflow tol {P.INFLOW_TOL:g}, max {P.INFLOW_MAX_ITER} passes; {os.cpu_count()} CPU(s), "
-          f"{plant.threads} thread(s), chunk {plant.chunk}")
+          f"chunk {plant.chunk}")
+    parallel = XV15Plant(workers=args.workers) if args.workers > 1 else None
     for label, X in (("cases", case_points(plant, args.n, rng)),
                      ("envelope", envelope_points(plant, args.n, rng))):
         fast, slow, okf = bench(plant, X, args.loop)
-        print(f"{label:9s} batch of {X.shape[0]}: {fast:10.0f} evals/s | per-point loop "
+        print(f"{label:9s} batch of {X.shape[0]}, 1 process: {fast:10.0f} evals/s | per-point loop "
               f"({args.loop} pts, scaled): {slow:8.0f} evals/s | ratio {fast / slow:6.1f}x | "
               f"converged {100 * okf:.1f} %")
-
+        if parallel is not None:
+            parallel.evaluate_batch(X[:3000])  # start the pool outside the timing
+            best = np.inf
+            for _ in range(3):
+                t0 = time.perf_counter()
+                res = parallel.evaluate_batch(X)
+                best = min(best, time.perf_counter() - t0)
+            same = np.array_equal(res.outputs, plant.evaluate_batch(X).outputs, equal_nan=True)
+            par = X.shape[0] / best
+            print(f"{label:9s} batch of {X.shape[0]}, {args.workers} processes: {par:7.0f} evals/s | "
+                  f"ratio to the per-point loop {par / slow:6.1f}x | x{par / fast:.2f} over 1 process | "
+                  f"bit-identical to 1 process: {same}")
 
 if __name__ == "__main__":
     main()

@@ -63,3 +63,16 @@ def test_user_plant_end_to_end_and_resume_guard(capsys, tmp_path, monkeypatch):
     code, _, err = run(capsys, "optimize", "userplant_ok:bump", "--bounds", "0,1;0,1", "--resume", str(tmp_path / "u"))
     assert code == 2 and "finished run" in err
     assert (tmp_path / "u" / "report.json").read_bytes() == before
+
+
+def test_study_writes_both_figures_and_its_numbers(capsys, tmp_path):
+    code, out, err = run(capsys, "study", "--repeats", "2", "--generations", "8", "--samples-list", "10,20",
+                         "--particles-list", "5,10", "--out", str(tmp_path / "s"), "--json", "--quiet")
+    assert code == 0, err
+    res = json.loads(out)
+    assert [r["value"] for r in res["samples"]] == [10, 20] and [r["value"] for r in res["particles"]] == [5, 10]
+    for row in res["samples"] + res["particles"]:
+        assert row["repeats"] == 2 and row["final_min"] <= row["final_mean"] <= row["final_max"]
+        assert len(row["mean_curve"]) == 8
+    for png in ("study_samples.png", "study_particles.png"):
+        assert (tmp_path / "s" / png).stat().st_size > 0

@@ -24,8 +24,6 @@ wanted tilt.  delta_col is the blade pitch at 0.75 R.
 """
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor
-
 import numpy as np
 
 from ..plant import Plant, Variable
@@ -189,10 +187,13 @@ class XV15Plant(Plant):
     #: points per chunk (keeps the (chunk, K, radial) arrays cache-sized)
     chunk = 1024
 
-    def __init__(self, threads: int | None = None):
-        # numpy holds the GIL between the many small array operations, so threads gave no
-        # measurable gain on the 2-core machine: one thread by default, more on request
-        self.threads = int(threads) if threads is not None else 1
+    def __init__(self, workers: int = 1):
+        # Threads do not help (numpy holds the GIL between the many small operations);
+        # ``workers`` > 1 evaluates batches of at least two chunks on that many processes
+        # (tilt_model.xv15.parallel), bit-identical to one process.
+        if int(workers) < 1:
+            raise ValueError("workers must be at least 1")
+        self.workers = int(workers)
 
     def _chunk_eval(self, X):
         y, ok, _ = evaluate_full(X)
@@ -202,10 +203,9 @@ class XV15Plant(Plant):
         N = x.shape[0]
         if N <= self.chunk:
             return self._chunk_eval(x)
-        parts = [x[i:i + self.chunk] for i in range(0, N, self.chunk)]
-        if self.threads > 1:
-            with ThreadPoolExecutor(self.threads) as ex:
-                res = list(ex.map(self._chunk_eval, parts))
-        else:
-            res = [self._chunk_eval(p) for p in parts]
+        if self.workers > 1 and N >= 2 * self.chunk:
+            from .parallel import evaluate_parallel
+
+            return evaluate_parallel(x, len(self.outputs), self.workers, self.chunk)
+        res = [self._chunk_eval(x[i:i + self.chunk]) for i in range(0, N, self.chunk)]
         return np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res])

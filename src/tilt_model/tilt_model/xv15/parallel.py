@@ -1,0 +1,78 @@
+"""Large XV-15 batches on several processes (``XV15Plant(workers=n)``).
+
+numpy holds the GIL between the many small array operations of the blade-element passes,
+so threads do not help; processes do. The batch is split into ``workers`` contiguous parts
+at multiples of the plant's chunk size, so every chunk is computed exactly as in one
+process and the answer is bit-identical to ``workers=1``. Inputs and outputs travel
+through shared memory (``multiprocessing.shared_memory``); only block names and row ranges
+are sent to the workers. The pool starts on first use (``forkserver``, safe beside rclpy's
+threads) and stops at exit.
+"""
+from __future__ import annotations
+
+import atexit
+import multiprocessing as mp
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing.shared_memory import SharedMemory
+
+import numpy as np
+
+__all__ = ["evaluate_parallel"]
+
+_POOLS: dict[int, ProcessPoolExecutor] = {}
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    pool = _POOLS.get(workers)
+    if pool is None:
+        pool = ProcessPoolExecutor(workers, mp_context=mp.get_context("forkserver"))
+        _POOLS[workers] = pool
+    return pool
+
+
+@atexit.register
+def _shutdown() -> None:
+    for pool in _POOLS.values():
+        pool.shutdown(wait=False, cancel_futures=True)
+    _POOLS.clear()
+
+
+def _work(names: tuple[str, str, str], n_rows: int, n_in: int, n_out: int, lo: int, hi: int) -> None:
+    from .model import XV15Plant
+
+    blocks = [SharedMemory(name=n) for n in names]
+    try:
+        X = np.ndarray((n_rows, n_in), dtype=np.float64, buffer=blocks[0].buf)
+        Y = np.ndarray((n_rows, n_out), dtype=np.float64, buffer=blocks[1].buf)
+        ok = np.ndarray((n_rows,), dtype=np.bool_, buffer=blocks[2].buf)
+        y, k = XV15Plant(workers=1)._evaluate(np.array(X[lo:hi]))
+        Y[lo:hi] = y
+        ok[lo:hi] = k
+        del X, Y, ok
+    finally:
+        for b in blocks:
+            b.close()
+
+
+def evaluate_parallel(x: np.ndarray, n_out: int, workers: int, chunk: int):
+    """``(y[N, n_out], ok[N])`` for validated inputs ``x[N, d]`` on ``workers`` processes."""
+    n, d = x.shape
+    per = -(-n // workers)
+    per = -(-per // chunk) * chunk  # whole chunks per worker: the same chunks as one process
+    bounds = [(lo, min(n, lo + per)) for lo in range(0, n, per)]
+    blocks = [SharedMemory(create=True, size=max(1, size)) for size in (x.nbytes, n * n_out * 8, n)]
+    try:
+        X = np.ndarray((n, d), dtype=np.float64, buffer=blocks[0].buf)
+        X[:] = x
+        names = tuple(b.name for b in blocks)
+        futures = [_pool(workers).submit(_work, names, n, d, n_out, lo, hi) for lo, hi in bounds]
+        for f in futures:
+            f.result()
+        y = np.array(np.ndarray((n, n_out), dtype=np.float64, buffer=blocks[1].buf))
+        ok = np.array(np.ndarray((n,), dtype=np.bool_, buffer=blocks[2].buf))
+        del X
+        return y, ok
+    finally:
+        for b in blocks:
+            b.close()
+            b.unlink()
