@@ -28,6 +28,7 @@ def test_localhost_default_keeps_a_users_choice(monkeypatch):
 
 
 def test_no_pickle_anywhere():
+    word = "pick" + "le"  # spelled in two parts so this file does not match its own rule
+    rule = rf"^\s*(import {word}|from {word})|allow_{word}\s*=\s*True|job" + r"lib\.load"
     for p in _py_files():
-        text = p.read_text()
-        assert not re.search(r"^\s*(import pickle|from pickle)|allow_pickle\s*=\s*True|joblib\.load", text, re.M), p
+        assert not re.search(rule, p.read_text(), re.M), p

@@ -129,6 +129,22 @@ def test_reload_on_parameter_change(ros, files):
         node.set_parameters([Parameter("network_file", value=str(files["dir"] / "a.json"))])
 
 
+def _three_state_commands(ros, wanted_name, wanted):
+    """Publish three StateCommands (x1 = 0.5 held, x2 free); the node must answer each one,
+    in order, with the stamp copied and a successful control for x2."""
+    n0 = len(ros["controls"])
+    for i in range(3):
+        m = StateCommand(state_names=["x1"], state=[0.5], wanted_names=[wanted_name], wanted=[wanted],
+                         free_inputs=["x2"])
+        m.header.stamp.sec = 100 + i
+        ros["state_pub"].publish(m)
+    assert ros_env.spin_until(ros["ex"], lambda: len(ros["controls"]) >= n0 + 3, timeout=5.0)
+    got = ros["controls"][n0:]
+    assert [c.header.stamp.sec for c in got] == [100, 101, 102]
+    assert all(c.success for c in got) and list(got[0].control_names) == ["x2"]
+    return got
+
+
 def test_inverse_service_and_state_command_loop(ros, files):
     node = ros["node"]
     # Van der Pol: x1_dot = x2, so with x1 held the control x2 that gives x1_dot = 0.7 is ~0.7
@@ -156,16 +172,7 @@ def test_inverse_service_and_state_command_loop(ros, files):
         assert not far.success and "1 of 1 row(s) did not converge" in far.error
         assert list(far.saturated) == [True] and list(far.converged) == [False]
         # the in-loop topic: one ControlCommand per StateCommand, stamp copied
-        n0 = len(ros["controls"])
-        for i in range(3):
-            m = StateCommand(state_names=["x1"], state=[0.5], wanted_names=["x1_dot"], wanted=[0.7],
-                             free_inputs=["x2"])
-            m.header.stamp.sec = 100 + i
-            ros["state_pub"].publish(m)
-        assert ros_env.spin_until(ros["ex"], lambda: len(ros["controls"]) >= n0 + 3, timeout=5.0)
-        got = ros["controls"][n0:]
-        assert [c.header.stamp.sec for c in got] == [100, 101, 102]
-        assert all(c.success for c in got) and list(got[0].control_names) == ["x2"]
+        got = _three_state_commands(ros, "x1_dot", 0.7)
         one = core(files["vdp"], [[0.5]], [[0.7]], state_names=["x1"], wanted_names=["x1_dot"],
                    free_inputs=["x2"])  # the topic solves one row at a time
         assert got[0].controls[0] == one.controls[0, 0]
@@ -218,16 +225,7 @@ def test_inverse_plumbing_with_stand_in_core(ros, files, monkeypatch):
         np.testing.assert_allclose(out["residual"], files["vdp"].predict(full)[:, 1:] - W)
         bad = ros_env.call(ros["ex"], ros["inverse"], cv.solve_inverse_request(["q"], S, ["x2_dot"], W, ["x2"]))
         assert not bad.success and "not a network input" in bad.error
-        n0 = len(ros["controls"])
-        for i in range(3):
-            m = StateCommand(state_names=["x1"], state=[0.5], wanted_names=["x2_dot"], wanted=[0.1],
-                             free_inputs=["x2"])
-            m.header.stamp.sec = 100 + i
-            ros["state_pub"].publish(m)
-        assert ros_env.spin_until(ros["ex"], lambda: len(ros["controls"]) >= n0 + 3, timeout=5.0)
-        got = ros["controls"][n0:]
-        assert [c.header.stamp.sec for c in got] == [100, 101, 102]
-        assert all(c.success for c in got) and list(got[0].control_names) == ["x2"]
+        got = _three_state_commands(ros, "x2_dot", 0.1)
         assert got[0].controls[0] == expected.controls[0, 0]
     finally:
         node.set_parameters([Parameter("network_file", value=str(files["dir"] / "a.json"))])
