@@ -60,8 +60,11 @@ def test_user_plant_end_to_end_and_resume_guard(capsys, tmp_path, monkeypatch):
     assert rep["case"] == "bump" and rep["samples"] == 12 and rep["optimized"]["mse"] < rep["baselines"]["random"]["mse_mean"]
     # the finished run is not resumed (nor overwritten)
     before = (tmp_path / "u" / "report.json").read_bytes()
-    code, _, err = run(capsys, "optimize", "userplant_ok:bump", "--bounds", "0,1;0,1", "--resume", str(tmp_path / "u"))
+    code, _, err = run(capsys, "optimize", "userplant_ok:bump", "--resume", str(tmp_path / "u"))
     assert code == 2 and "finished run" in err
+    # settings given again with --resume are refused, not silently ignored
+    code, _, err = run(capsys, "optimize", "userplant_ok:bump", "--generations", "50", "--resume", str(tmp_path / "u"))
+    assert code == 2 and "drop --generations" in err
     assert (tmp_path / "u" / "report.json").read_bytes() == before
 
 

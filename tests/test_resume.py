@@ -88,6 +88,25 @@ def test_sigkill_then_resume_gives_the_uninterrupted_result(tmp_path):
     with pytest.raises(RunFolderError, match="finished run"):
         run_case("peaks20", resume=run_dir, figures=False, baselines=False)
     assert {p.name: p.read_bytes() for p in run_dir.iterdir()} == before
+    # a resume that fails before its first new generation puts the record back as it was,
+    # and a stub left by a resume that was killed early does not hide the real record
+    cut2 = tmp_path / "cut2"
+    cut2.mkdir()
+    (cut2 / "run.mcap").write_bytes(killed_bytes)
+
+    from tilt_model import FunctionPlant, PlantError
+
+    def boom(X):
+        raise RuntimeError("model gone")
+
+    dead = FunctionPlant(boom, bounds=[(-2, 2), (18, 22)], inputs=["x", "y"], outputs=["z"], name="peaks")
+    with pytest.raises(PlantError, match="model gone"):
+        run_case("peaks20", resume=cut2, figures=False, model=dead)
+    assert (cut2 / "run.mcap").read_bytes() == killed_bytes
+    assert sorted(p.name for p in cut2.iterdir()) == ["run.mcap"]
+    (cut2 / "run.interrupted.mcap").write_bytes(killed_bytes)
+    (cut2 / "run.mcap").write_bytes(b"")  # what a SIGKILL right after the rename leaves
+    assert load_resume(cut2).state.generation == g
     # nor is a cut-short run resumed as another case
     cut = tmp_path / "cut"
     cut.mkdir()

@@ -661,6 +661,14 @@ class RunRecorder:
         self.writer.flush()
         self.wall_overhead_s += time.perf_counter() - t0
 
+    def abandon(self) -> None:
+        """Undo a resume that failed before any new generation: the new file goes, and the
+        record that was ``run.mcap`` before this attempt is put back in its place."""
+        self.writer.close()
+        if self.interrupted_path is not None and self.interrupted_path.exists():
+            os.replace(self.interrupted_path, self.path)
+            self.interrupted_path = None
+
     def close(self) -> None:
         if self._pending and not self._configured:  # never configured: keep what we have
             for topic, msg, ns in self._pending:
@@ -968,6 +976,19 @@ class Resumed:
     record: RunRecord | None = None
 
 
+def _resumable(path: Path):
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RecordWarning)
+        rec = read_run(path, keep_raw=True)
+    if rec.config is None:
+        raise RecordError(f"cannot resume from {path}: it has no readable /run_config")
+    done = [g for g, s in rec.states.items() if s.get("complete")]
+    if not done:
+        raise RecordError(f"cannot resume from {path}: no complete generation recorded (state and progress); "
+                          f"start the run again")
+    return rec, done
+
+
 def load_resume(run_dir) -> Resumed:
     """Read ``RUN_DIR/run.mcap`` of a killed run for ``tiltrotor optimize --resume``.
 
@@ -980,15 +1001,22 @@ def load_resume(run_dir) -> Resumed:
     path = run_dir / "run.mcap" if run_dir.is_dir() else run_dir
     if not path.exists():
         raise RecordError(f"cannot resume: {path} does not exist (was the run recorded?)")
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RecordWarning)
-        rec = read_run(path, keep_raw=True)
-    if rec.config is None:
-        raise RecordError(f"cannot resume from {path}: it has no readable /run_config")
-    done = [g for g, s in rec.states.items() if s.get("complete")]
-    if not done:
-        raise RecordError(f"cannot resume from {path}: no complete generation recorded (state and progress); "
-                          f"start the run again")
+    # A resume that was itself killed before its first generation leaves a stub run.mcap
+    # beside the record it came from (run.interrupted*.mcap): fall back to the newest of
+    # those that holds a complete generation, so no recorded progress is ever out of reach.
+    candidates = [path] + sorted(path.parent.glob(path.stem + ".interrupted*.mcap"),
+                                 key=lambda p: p.stat().st_mtime, reverse=True)
+    first_error = None
+    for cand in candidates:
+        try:
+            rec, done = _resumable(cand)
+        except RecordError as exc:
+            first_error = first_error or exc
+            continue
+        path = cand
+        break
+    else:
+        raise first_error
     g = max(done)
     s = rec.states[g]
     prog = [p for p in rec.progress if p["generation"] <= g]

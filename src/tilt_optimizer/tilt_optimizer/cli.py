@@ -86,31 +86,60 @@ def _int_list(name):
     return parse
 
 
+def _g(v, fmt=".3e") -> str:
+    """A number for the summary; "n/a" where the report holds null (a non-finite value)."""
+    return "n/a" if v is None else format(v, fmt)
+
+
 def _summary_line(report: dict) -> str:
     b = report.get("baselines", {})
+    o = report["optimized"]
     parts = [f"{report['case']}: N={report['samples']} seed={report['seed']}",
-             f"optimized MSE {report['optimized']['mse']:.3e} (test {report['optimized']['test_mse']:.3e})"]
+             f"optimized MSE {_g(o['mse'])} (test {_g(o['test_mse'])})"]
     if b:
-        parts.append(f"random mean {b['random']['mse_mean']:.3e} / median {b['random']['mse_median']:.3e}")
-        parts.append(f"LHS {b['lhs']['mse']:.3e}  Sobol {b['sobol']['mse']:.3e}  PSO {b['pso']['mse']:.3e}")
-        parts.append(f"random mean / optimized = {report['ratio_random_mean_to_optimized']:.1f}x on the grid; "
-                     f"random median / optimized = {report['ratio_random_median_to_optimized_test']:.1f}x "
-                     f"on the independent test set")
-    parts.append(f"optimizer {report['wall_s']:.2f} s, {report['evaluations']} fitness evaluations")
+        parts.append(f"random mean {_g(b['random']['mse_mean'])} / median {_g(b['random']['mse_median'])}")
+        parts.append(f"LHS {_g(b['lhs']['mse'])}  Sobol {_g(b['sobol']['mse'])}  PSO {_g(b['pso']['mse'])}")
+        parts.append(f"random mean / optimized = {_g(report.get('ratio_random_mean_to_optimized'), '.1f')}x on the "
+                     f"grid; random median / optimized = "
+                     f"{_g(report.get('ratio_random_median_to_optimized_test'), '.1f')}x on the independent test set")
+    parts.append(f"optimizer {_g(report['wall_s'], '.2f')} s, {report['evaluations']} fitness evaluations"
+                 + (f" (resumed from generation {report['resumed_from_generation']})"
+                    if report.get("resumed_from_generation") else ""))
     if report.get("time_response"):
         for lab, rms in report["time_response"]["rms_error"].items():
-            parts.append(f"time response RMS error, {lab}: " + ", ".join(f"{k} {v:.3g}" for k, v in rms.items()))
+            parts.append(f"time response RMS error, {lab}: " + ", ".join(f"{k} {_g(v, '.3g')}" for k, v in rms.items()))
     parts.append(f"run folder: {report['run_dir']}")
     return "\n".join(parts)
+
+
+def _resume_settings(args):
+    """For --resume: the recorded run decides every setting; refuse ones given again."""
+    from tilt_msgs_py.record import load_resume
+
+    given = [flag for flag, value in (("--samples", args.samples), ("--particles", args.particles),
+                                      ("--generations", args.generations), ("--step", args.step),
+                                      ("--out", args.out), ("--bounds", args.bounds), ("--grid", args.grid))
+             if value is not None]
+    if given:
+        raise ValueError(f"--resume continues the recorded run with its own settings; drop {', '.join(given)}")
+    cfg = load_resume(args.resume).config
+    # the name the record knows the case by (a module:function plant is known by its function)
+    wanted = args.case.split(":", 1)[1].split(".")[-1] if ":" in args.case else args.case
+    return wanted, int(cfg["generations"])
 
 
 def cmd_optimize(args) -> int:
     from .run import progress_printer, run_case
 
-    case = _resolve_case(args)
-    generations = case.generations if args.generations is None else args.generations
+    if args.resume:
+        case, generations = _resume_settings(args)
+        label = f"resuming {args.resume}"
+    else:
+        case = _resolve_case(args)
+        generations = case.generations if args.generations is None else args.generations
+        label = f"{case.name}: {case.description}"
     if not args.quiet:
-        sys.stderr.write(f"tiltrotor optimize {case.name}: {case.description}\n")
+        sys.stderr.write(f"tiltrotor optimize {label}\n")
     report = run_case(
         case,
         seed=args.seed,

@@ -183,7 +183,7 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
                 procs.start(f"model_node{ns.replace('/', '_')}", _node_command("tilt_model", "model_node", args), env)
             procs.start("optimizer_node", _node_command(
                 "tilt_optimizer", "optimizer_node", ["-p", f"model_namespaces:={json.dumps(namespaces)}",
-                                                     "-p", f"out_dir:={runs_base}"]), env)
+                                                     "-p", f"out_dir:={json.dumps(runs_base)}"]), env)
             procs.start("surrogate_node", _node_command("tilt_surrogate", "surrogate_node", []), env)
             mode = "processes"
         client_node = Node("tilt_launcher", context=ctx)
@@ -283,6 +283,8 @@ def _cmd_launch(args) -> int:
 
 
 def register(sub) -> None:
+    from .cli import _positive
+
     p = sub.add_parser("launch", help="run a case through the ROS 2 node suite (model, optimizer, surrogate)",
                        description=__doc__.replace("``", "'"),
                        formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
@@ -290,9 +292,9 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0); same seed, same numbers")
     p.add_argument("--in-process", action="store_true", help="all nodes in one executor in this process")
     p.add_argument("--model-nodes", type=int, default=1, help="spread each generation over K model nodes")
-    p.add_argument("--samples", type=int, help="N, samples in the pattern (default: the case's)")
-    p.add_argument("--particles", type=int, help="swarm size (default 20)")
-    p.add_argument("--generations", type=int, help="generations (default 200)")
+    p.add_argument("--samples", type=_positive("--samples"), help="N, samples in the pattern (default: the case's)")
+    p.add_argument("--particles", type=_positive("--particles"), help="swarm size (default 20)")
+    p.add_argument("--generations", type=_positive("--generations"), help="generations (default 200)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--out", help="run folder (default: runs/<case>_seed<S>_<time>)")
     p.add_argument("--timeout", type=float, default=900.0, help="s to wait for the run (default 900)")

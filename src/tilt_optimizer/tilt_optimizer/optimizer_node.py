@@ -144,7 +144,8 @@ class OptimizerNode(Node):
                 raise ValueError(f"unknown option(s) {unknown}; allowed are {list(RUN_OPTIONS)}")
             for key, (param, _) in LIMITS.items():
                 limit = int(self.get_parameter(param).value)
-                if key in options and not (isinstance(options[key], int) and 1 <= options[key] <= limit):
+                v = options.get(key)
+                if key in options and not (isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= limit):
                     raise ValueError(f"{key} must be a whole number from 1 to {limit} (parameter {param}), "
                                      f"got {options[key]!r}")
             case = get_case(case_name)

@@ -189,7 +189,8 @@ class PatternProblem:
         test_err = predict_batch(fit, (self.test_points - self.lower) / self.span) - self.test_truth[None]
         grid = np.mean((grid_err * grid_err) @ self.output_weights, axis=1)
         test = np.mean((test_err * test_err) @ self.output_weights, axis=1)
-        return np.where(ok, grid, np.inf), np.where(ok, test, np.inf)
+        self.n_fitness += patterns.shape[0]
+        return (np.where(ok & np.isfinite(grid), grid, np.inf), np.where(ok & np.isfinite(test), test, np.inf))
 
     def score(self, pattern) -> PatternScore:
         """Train the network on one pattern and report grid and test errors."""

@@ -40,7 +40,8 @@ def prepare_run_dir(out_dir, *, force: bool = False) -> Path:
         if not path.is_dir():
             raise RunFolderError(f"{path} exists and is not a folder")
         if any(path.iterdir()) and not force:
-            raise RunFolderError(f"run folder {path} already holds files; use --force to overwrite them")
+            raise RunFolderError(f"run folder {path} already holds files; give another folder, or overwrite "
+                                 f"them with --force (tiltrotor optimize)")
     path.mkdir(parents=True, exist_ok=True)
     return path
 
@@ -163,10 +164,11 @@ def run_case(
     if random_draws < 1:
         raise ValueError("random_draws must be at least 1")
     run_dir = None
-    created = False
+    made_dir = was_empty = False
     if write:
         target = Path(out_dir or _default_run_dir(case.name, seed))
-        created = not target.exists()
+        made_dir = not target.exists()
+        was_empty = target.is_dir() and not any(target.iterdir())
         run_dir = prepare_run_dir(target, force=force)
         if recorder is None and record:
             from tilt_msgs_py.record import RunRecorder
@@ -179,13 +181,21 @@ def run_case(
                     baselines=baselines, figures=figures, write=write, progress=progress, resumed=resumed,
                     reached=reached)
     except BaseException:
+        failed_early = reached["generation"] == 0  # no new generation was recorded
         if recorder is not None:
-            recorder.close()
-        # A folder this call made, whose run failed before its first generation (bad input,
-        # a plant that cannot answer), is removed so that the corrected command is not
-        # refused; a run that recorded progress keeps everything (it can be resumed).
-        if created and run_dir is not None and reached["generation"] == 0 and resumed is None:
-            shutil.rmtree(run_dir, ignore_errors=True)
+            if resumed is not None and failed_early and hasattr(recorder, "abandon"):
+                recorder.abandon()  # the record is back as it was before this attempt
+            else:
+                recorder.close()
+        # What this call wrote into a new or empty folder, for a run that failed before its
+        # first generation (bad input, a plant that cannot answer), is removed so that the
+        # corrected command is not refused; a run that recorded progress keeps everything.
+        if run_dir is not None and failed_early and resumed is None:
+            if made_dir:
+                shutil.rmtree(run_dir, ignore_errors=True)
+            elif was_empty:
+                for child in run_dir.iterdir():
+                    shutil.rmtree(child, ignore_errors=True) if child.is_dir() else child.unlink()
         raise
 
 

@@ -6,13 +6,15 @@ at multiples of the plant's chunk size, so every chunk is computed exactly as in
 process and the answer is bit-identical to ``workers=1``. Inputs and outputs travel
 through shared memory (``multiprocessing.shared_memory``); only block names and row ranges
 are sent to the workers. The pool starts on first use (``forkserver``, safe beside rclpy's
-threads) and stops at exit.
+threads) and stops at exit. As with any process pool, a script must start its work under
+``if __name__ == "__main__":``.
 """
 from __future__ import annotations
 
 import atexit
 import multiprocessing as mp
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from multiprocessing.shared_memory import SharedMemory
 
 import numpy as np
@@ -65,9 +67,18 @@ def evaluate_parallel(x: np.ndarray, n_out: int, workers: int, chunk: int):
         X = np.ndarray((n, d), dtype=np.float64, buffer=blocks[0].buf)
         X[:] = x
         names = tuple(b.name for b in blocks)
-        futures = [_pool(workers).submit(_work, names, n, d, n_out, lo, hi) for lo, hi in bounds]
-        for f in futures:
-            f.result()
+        pool = _pool(workers)
+        try:
+            futures = [pool.submit(_work, names, n, d, n_out, lo, hi) for lo, hi in bounds]
+            for f in futures:
+                f.result()
+        except BrokenProcessPool as exc:
+            _POOLS.pop(workers, None)  # a later call starts a fresh pool
+            pool.shutdown(wait=False, cancel_futures=True)
+            raise RuntimeError(
+                "the XV-15 worker processes died; a script that uses XV15Plant(workers > 1) must start "
+                "its work under `if __name__ == \"__main__\":` (the workers re-import the main module)"
+            ) from exc
         y = np.array(np.ndarray((n, n_out), dtype=np.float64, buffer=blocks[1].buf))
         ok = np.array(np.ndarray((n,), dtype=np.bool_, buffer=blocks[2].buf))
         del X
