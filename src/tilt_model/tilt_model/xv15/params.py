@@ -1,6 +1,6 @@
 """XV-15 parameters: the ONE place every number of the model lives, each with its source.
 
-Source keys (full titles in docs/xv15-model.md and /work/shared/reference/xv15-data.md):
+Source keys (the reports are listed in docs/xv15-model.md, "Sources"):
   [T2]     seed paper, Table 2 (used first wherever it gives the value)
   [TMX]    NASA TM X-62407 (1975), XV-15 familiarization document
   [TM81]   NASA TM-81244 (1980)
