@@ -172,9 +172,11 @@ def main(argv=None) -> int:
     localhost_default()
     rclpy.init()
     node = RecorderNode(args.out, topics=args.topics)
+    from rclpy.executors import ExternalShutdownException
+
     try:
         rclpy.spin(node)
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C or SIGTERM: finish the file
         pass
     finally:
         node.close()

@@ -126,7 +126,9 @@ def cmd_info(args) -> int:
     if args.json:
         print(json.dumps(_jsonable(out)))
         return 0
-    print(f"{out['file']}: run record v{out['record_version']}, "
+    kind = (f"run record v{out['record_version']}" if out["record_version"] is not None
+            else "recording of the suite's ROS topics")
+    print(f"{out['file']}: {kind}, "
           f"{'complete' if out['complete'] else 'INCOMPLETE (cut short)'}, {out['messages']} messages")
     print("topics:")
     for t, d in out["topics"].items():

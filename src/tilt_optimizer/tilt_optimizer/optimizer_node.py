@@ -35,6 +35,7 @@ from pathlib import Path
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from tilt_interfaces.msg import OptimizerProgress, RunConfig, RunResult
 from tilt_interfaces.srv import RunCase
 
@@ -71,7 +72,9 @@ class OptimizerNode(Node):
         for param, default in LIMITS.values():
             self.declare_parameter(param, default, ParameterDescriptor(description=f"largest {param[4:]} a request may ask for"))
         self.progress_pub = self.create_publisher(OptimizerProgress, "optimizer_progress", 100)
-        self.config_pub = self.create_publisher(RunConfig, "run_config", 10)
+        # latched, so a recorder that joins late still gets the run's configuration
+        self.config_pub = self.create_publisher(RunConfig, "run_config", QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self.result_pub = self.create_publisher(RunResult, "run_result", 10)
         self._run_lock = threading.Lock()
         self.srv = self.create_service(RunCase, "run_case", self._on_run_case,
