@@ -103,10 +103,9 @@ register_case(Case(
 
 
 def _load_optional():
-    try:  # the XV-15 cases register themselves once the model exists
-        from . import xv15_cases  # noqa: F401
-    except ImportError:
-        pass
+    # The XV-15 cases register themselves on import (a module of their own, because they
+    # import this one); a broken import there must fail loudly, not hide the cases.
+    from . import xv15_cases  # noqa: F401
 
 
 def case_names() -> list[str]:

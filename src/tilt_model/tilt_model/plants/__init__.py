@@ -18,11 +18,9 @@ def register_plant(name: str, factory: Callable[[], Plant]) -> None:
 
 
 def _load_optional():
-    # The XV-15 model registers itself when its package is importable.
-    try:
-        from ..xv15 import register as _register_xv15  # noqa: F401
-    except ImportError:
-        pass
+    # The XV-15 model and its slices register themselves on first use (imported late: the
+    # model is the heavy part of the package, and it imports this registry).
+    from ..xv15 import register as _register_xv15  # noqa: F401
 
 
 def plant_names() -> list[str]:
