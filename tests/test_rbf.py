@@ -160,3 +160,19 @@ def test_predict_rejects_bad_shapes(data):
         net.predict(np.zeros((3, 3)))
     with pytest.raises(ValueError, match="NaN"):
         net.predict(np.array([[np.nan, 20.0]]))
+
+
+def test_one_spread_per_network_equals_separate_fits():
+    rng = np.random.default_rng(5)
+    Z = rng.uniform(size=(3, 14, 2))
+    Y = np.sin(4 * Z[..., :1]) * Z[..., 1:]
+    spreads = np.array([0.15, 0.3, 0.6])
+    fit = fit_batch(Z, Y, spread=spreads, max_neurons=10)
+    G = [np.linspace(0, 1, 9), np.linspace(0, 1, 7)]
+    grid = np.stack(np.meshgrid(*G, indexing="ij"), -1).reshape(-1, 2)
+    for p, s in enumerate(spreads):
+        one = fit_batch(Z[p:p + 1], Y[p:p + 1], spread=float(s), max_neurons=10)
+        np.testing.assert_allclose(fit.weights[p], one.weights[0], rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(predict_grid_batch(fit, G)[p], predict_batch(one, grid)[0], atol=1e-11)
+    with pytest.raises(ValueError, match="positive"):
+        fit_batch(Z, Y, spread=np.array([0.1, -0.1, 0.2]), max_neurons=5)

@@ -102,6 +102,10 @@ def _summary_line(report: dict) -> str:
         parts.append(f"random mean / optimized = {_g(report.get('ratio_random_mean_to_optimized'), '.1f')}x on the "
                      f"grid; random median / optimized = "
                      f"{_g(report.get('ratio_random_median_to_optimized_test'), '.1f')}x on the independent test set")
+    if report.get("optimized_with_spread"):
+        w = report["optimized_with_spread"]
+        parts.append(f"with the spread optimized too: MSE {_g(w['mse'])} (test {_g(w['test_mse'])}), "
+                     f"spread {_g(w['spread'], '.4g')} (rule {_g(w['rule_spread'], '.4g')})")
     parts.append(f"optimizer {_g(report['wall_s'], '.2f')} s, {report['evaluations']} fitness evaluations"
                  + (f" (resumed from generation {report['resumed_from_generation']})"
                     if report.get("resumed_from_generation") else ""))
@@ -154,6 +158,7 @@ def cmd_optimize(args) -> int:
         progress=None if args.quiet else progress_printer(generations),
         record=not args.no_record,
         resume=args.resume,
+        optimize_spread=args.optimize_spread,
     )
     if args.json:
         print(json.dumps(_jsonable(report)))
@@ -225,6 +230,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="run folder (default runs/<case>_seed<S>_<time>)")
     p.add_argument("--force", action="store_true", help="write into a run folder that already holds files")
     p.add_argument("--resume", metavar="RUN_DIR", help="continue a killed run from its run.mcap record")
+    p.add_argument("--optimize-spread", action="store_true",
+                   help="also optimize the RBF spread with the pattern; reported apart as optimized_with_spread")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--no-record", action="store_true", help="skip the MCAP run record")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")

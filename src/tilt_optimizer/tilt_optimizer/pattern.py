@@ -84,6 +84,9 @@ class PatternProblem:
         Size of the independent uniform-random test set.
     test_seed : int
         Seed of the test set (independent of the optimizer's seed).
+    optimize_spread : bool
+        Let the optimizer choose the spread too: a particle gets one more coordinate,
+        log2(spread / rule spread) in [-2, 2] (an extra option, reported separately).
     output_weights : None, "variance" or (k,) array
         Weights of the outputs in the summed MSE. None: 1 for every output (the paper's
         plain sum). "variance": 1 / (variance of that output on the validation grid), so
@@ -91,7 +94,8 @@ class PatternProblem:
     """
 
     def __init__(self, plant: Plant, n_samples: int, grid_shape, *, network: NetworkSettings | None = None,
-                 n_test: int = 1000, test_seed: int = 20240531, output_weights=None):
+                 n_test: int = 1000, test_seed: int = 20240531, output_weights=None,
+                 optimize_spread: bool = False):
         self.plant = plant
         self.bounds = plant.bounds
         self.d = plant.input_dim
@@ -103,6 +107,7 @@ class PatternProblem:
                 f"N = {n_samples} samples is too few for {self.d} inputs: need at least {self.d + 1}"
             )
         self.n_samples = int(n_samples)
+        self.optimize_spread = bool(optimize_spread)
         grid_shape = tuple(int(g) for g in grid_shape)
         if len(grid_shape) != self.d or min(grid_shape) < 2:
             raise ValueError(f"grid_shape must give at least 2 points for each of the {self.d} inputs")
@@ -137,22 +142,37 @@ class PatternProblem:
         self.n_failed_samples = 0
 
     # -- particles <-> patterns -------------------------------------------------------
+    #: with ``optimize_spread``, the extra particle coordinate is log2(spread / rule spread)
+    SPREAD_LOG2_RANGE = (-2.0, 2.0)
+
     @property
     def dimension(self) -> int:
-        return self.n_samples * self.d
+        return self.n_samples * self.d + (1 if self.optimize_spread else 0)
 
     @property
     def particle_bounds(self) -> np.ndarray:
-        """Bounds of a particle: the domain repeated for each of the N samples."""
-        return np.tile(self.bounds, (self.n_samples, 1))
+        """Bounds of a particle: the domain repeated for each of the N samples (and, with
+        ``optimize_spread``, the log2 spread factor's range)."""
+        b = np.tile(self.bounds, (self.n_samples, 1))
+        return np.vstack([b, [self.SPREAD_LOG2_RANGE]]) if self.optimize_spread else b
+
+    def split(self, particles) -> tuple[np.ndarray, np.ndarray | None]:
+        """``(P, D)`` particles -> ``(P, N, d)`` patterns and the spreads ``(P,)`` (None
+        unless ``optimize_spread``)."""
+        X = np.asarray(particles, dtype=float)
+        X = X.reshape(1, -1) if X.ndim == 1 else X
+        if X.shape[1] != self.dimension:
+            raise ValueError(f"a particle has {self.dimension} coordinates, got {X.shape[1]}")
+        n = self.n_samples * self.d
+        spreads = self.network.spread * 2.0 ** X[:, n] if self.optimize_spread else None
+        return X[:, :n].reshape(X.shape[0], self.n_samples, self.d), spreads
 
     def patterns(self, particles) -> np.ndarray:
-        """``(P, N*d)`` particles -> ``(P, N, d)`` patterns."""
-        X = np.asarray(particles, dtype=float)
-        return X.reshape(X.shape[0] if X.ndim > 1 else 1, self.n_samples, self.d)
+        """``(P, D)`` particles -> ``(P, N, d)`` patterns."""
+        return self.split(particles)[0]
 
     # -- fitness ----------------------------------------------------------------------
-    def _train(self, patterns: np.ndarray):
+    def _train(self, patterns: np.ndarray, spreads: np.ndarray | None = None):
         P = patterns.shape[0]
         res = self.plant.evaluate_batch(patterns.reshape(-1, self.d))
         self.n_plant_calls += 1
@@ -162,8 +182,9 @@ class PatternProblem:
         self.n_failed_samples += int((~res.ok).sum())
         Y = np.where(ok[:, None, None], Y, 0.0)
         Z = (patterns - self.lower) / self.span
-        fit = fit_batch(Z, Y, spread=self.network.spread, max_neurons=self.network.max_neurons,
-                        mse_goal=self.network.mse_goal, method=self.network.method)
+        fit = fit_batch(Z, Y, spread=self.network.spread if spreads is None else spreads,
+                        max_neurons=self.network.max_neurons, mse_goal=self.network.mse_goal,
+                        method=self.network.method)
         return fit, Y, ok
 
     def fitness(self, particles) -> np.ndarray:
@@ -171,8 +192,8 @@ class PatternProblem:
 
         A particle with a sample the plant cannot answer gets +inf.
         """
-        patterns = self.patterns(particles)
-        fit, _, ok = self._train(patterns)
+        patterns, spreads = self.split(particles)
+        fit, _, ok = self._train(patterns, spreads)
         pred = predict_grid_batch(fit, self.grid_axes_unit)  # (P, G, k)
         err = pred - self.grid_truth[None]
         mse = np.mean((err * err) @ self.output_weights, axis=1)
@@ -183,8 +204,8 @@ class PatternProblem:
 
     def errors(self, particles) -> tuple[np.ndarray, np.ndarray]:
         """Grid MSE and independent test-set MSE of every particle's network, ``(P,)`` each."""
-        patterns = self.patterns(particles)
-        fit, _, ok = self._train(patterns)
+        patterns, spreads = self.split(particles)
+        fit, _, ok = self._train(patterns, spreads)
         grid_err = predict_grid_batch(fit, self.grid_axes_unit) - self.grid_truth[None]
         test_err = predict_batch(fit, (self.test_points - self.lower) / self.span) - self.test_truth[None]
         grid = np.mean((grid_err * grid_err) @ self.output_weights, axis=1)
@@ -192,14 +213,18 @@ class PatternProblem:
         self.n_fitness += patterns.shape[0]
         return (np.where(ok & np.isfinite(grid), grid, np.inf), np.where(ok & np.isfinite(test), test, np.inf))
 
-    def score(self, pattern) -> PatternScore:
-        """Train the network on one pattern and report grid and test errors."""
-        pattern = np.asarray(pattern, dtype=float).reshape(1, self.n_samples, self.d)
-        fit, Y, ok = self._train(pattern)
+    def score(self, particle) -> PatternScore:
+        """Train the network on one particle (a pattern, and with ``optimize_spread`` its
+        spread factor) and report grid and test errors."""
+        pattern, spreads = self.split(np.asarray(particle, dtype=float).reshape(1, -1))
+        fit, Y, ok = self._train(pattern, spreads)
         if not ok[0]:
             raise PlantError("the plant could not evaluate every sample of this pattern")
+        settings = self.network.as_dict()
+        if spreads is not None:
+            settings["spread"] = float(spreads[0])
         net = RBFNetwork.from_batch(
-            fit, 0, settings=self.network.as_dict(), lower=self.lower, upper=self.lower + self.span,
+            fit, 0, settings=settings, lower=self.lower, upper=self.lower + self.span,
             input_names=self.plant.input_names, output_names=self.plant.output_names,
             input_units=[v.unit for v in self.plant.inputs], output_units=[v.unit for v in self.plant.outputs],
         )
@@ -212,6 +237,7 @@ class PatternProblem:
                             mse_per_output=grid_se.mean(axis=0).tolist())
 
     def random_patterns(self, n: int, rng) -> np.ndarray:
-        """``(n, N*d)`` uniformly random particles."""
-        return np.tile(self.lower, self.n_samples) + rng.uniform(size=(n, self.dimension)) * np.tile(
+        """``(n, D)`` particles with uniformly random patterns (and the rule's spread)."""
+        X = np.tile(self.lower, self.n_samples) + rng.uniform(size=(n, self.n_samples * self.d)) * np.tile(
             self.span, self.n_samples)
+        return np.hstack([X, np.zeros((n, 1))]) if self.optimize_spread else X

@@ -92,6 +92,7 @@ def run_case(
     recorder=None,
     record: bool = True,
     resume=None,
+    optimize_spread: bool = False,
 ) -> dict:
     """Optimize the sample pattern of ``case`` with DPSORK and compare with the baselines.
 
@@ -115,6 +116,9 @@ def run_case(
         ``result(report, scores=, problem=)`` and ``close()`` (the MCAP run recorder);
         by default (``record=True`` and a run folder) ``tilt_msgs_py.record.RunRecorder``
         writes ``run.mcap`` in the run folder.
+    optimize_spread : bool
+        Also run DPSORK with the spread as one more particle coordinate and report it as
+        ``optimized_with_spread`` (the main result and the baselines keep the rule's spread).
     resume : path, optional
         A run folder whose ``run.mcap`` was cut short (killed): continue from its last
         recorded generation, with its configuration, to the same result as an
@@ -179,7 +183,7 @@ def run_case(
         return _run(case, plant, recorder, run_dir, seed=seed, model=model, n_samples=n_samples,
                     n_particles=n_particles, n_generations=n_generations, h=h, random_draws=random_draws,
                     baselines=baselines, figures=figures, write=write, progress=progress, resumed=resumed,
-                    reached=reached)
+                    reached=reached, optimize_spread=optimize_spread)
     except BaseException:
         failed_early = reached["generation"] == 0  # no new generation was recorded
         if recorder is not None:
@@ -200,7 +204,7 @@ def run_case(
 
 
 def _run(case, plant, recorder, run_dir, *, seed, model, n_samples, n_particles, n_generations, h, random_draws,
-         baselines, figures, write, progress, resumed, reached) -> dict:
+         baselines, figures, write, progress, resumed, reached, optimize_spread=False) -> dict:
     if recorder is not None:
         plant = recorder.wrap_plant(plant)
 
@@ -296,6 +300,21 @@ def _run(case, plant, recorder, run_dir, *, seed, model, n_samples, n_particles,
         report["ratio_random_median_to_optimized_test"] = (rand["test_mse_median"] / best.test_mse
                                                            if best.test_mse > 0 else float("inf"))
         scores.update(random=rand_rep, lhs=lhs_sc, sobol=sob_sc, pso=ps_sc)
+    if optimize_spread:
+        # Extra option, reported apart: the spread joins the particle (log2 factor on the
+        # rule's spread, within [1/4, 4]); the same seed stream as the main run.
+        sp_problem = PatternProblem(plant, n_samples, case.grid_shape, network=network,
+                                    output_weights=case.output_weights, optimize_spread=True)
+        t1 = time.perf_counter()
+        sp = dpsork(sp_problem, sp_problem.particle_bounds, n_particles=n_particles, max_generations=n_generations,
+                    step=h, seed=np.random.SeedSequence(seed).spawn(6)[5])
+        sp_best = sp_problem.score(sp.x)
+        report["optimized_with_spread"] = {
+            "mse": sp_best.mse, "test_mse": sp_best.test_mse, "spread": sp_best.network.spread_,
+            "rule_spread": network.spread, "elite_mse": [float(v) for v in sp.elite_fun],
+            "pattern": sp_best.pattern.tolist(), "wall_s": time.perf_counter() - t1,
+        }
+        scores["optimized_with_spread"] = sp_best
     sim = None
     if case.simulation is not None and model is None:
         nets = {"optimized": best.network}

@@ -66,9 +66,12 @@ class NotFittedError(RuntimeError):
     """The network was used before ``fit`` (or ``load``)."""
 
 
-def spread_to_width(spread: float) -> float:
-    """Gaussian width s of eq. (16) for a newrb-style spread (h = 0.5 at ``spread``)."""
-    return float(spread) / _LN2x2_SQRT
+def spread_to_width(spread):
+    """Gaussian width s of eq. (16) for a newrb-style spread (h = 0.5 at ``spread``);
+    a scalar for a scalar, an array for an array of spreads."""
+    if np.ndim(spread) == 0:
+        return float(spread) / _LN2x2_SQRT
+    return np.asarray(spread, dtype=float) / _LN2x2_SQRT
 
 
 def default_spread(n_samples: int, n_inputs: int) -> float:
@@ -102,11 +105,19 @@ class BatchFit:
     weights: np.ndarray  # (P, M, k)
     bias: np.ndarray  # (P, k)
     train_mse: np.ndarray  # (P,)
-    width: float
+    width: float | np.ndarray  # one width, or one per network (P,)
 
     @property
     def n_neurons(self) -> np.ndarray:
         return self.active.sum(axis=1)
+
+    def width_of(self, p: int) -> float:
+        return float(self.width if np.ndim(self.width) == 0 else self.width[p])
+
+    @property
+    def _width3(self):
+        """The width shaped to broadcast against (P, n, m) arrays."""
+        return self.width if np.ndim(self.width) == 0 else np.asarray(self.width)[:, None, None]
 
 
 def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -119,8 +130,8 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.maximum(d2, 0.0, out=d2)
 
 
-def _design(a: np.ndarray, centers: np.ndarray, width: float) -> np.ndarray:
-    """Basis outputs h_j(a_i), eq. (16): (..., n, m)."""
+def _design(a: np.ndarray, centers: np.ndarray, width) -> np.ndarray:
+    """Basis outputs h_j(a_i), eq. (16): (..., n, m); ``width`` a scalar or broadcastable."""
     d2 = _sqdist(a, centers)
     d2 *= -0.5 / (width * width)
     return np.exp(d2, out=d2)
@@ -152,7 +163,11 @@ def fit_batch(
         raise ValueError(f"fit_batch wants Z[P, N, d] and Y[P, N, k], got {Z.shape} and {Y.shape}")
     P, N, _ = Z.shape
     width = spread_to_width(spread)
-    K = _design(Z, Z, width)  # (P, N, N): column j = neuron centred on sample j
+    if np.ndim(width) != 0:
+        width = np.broadcast_to(np.asarray(width, dtype=float), (P,)).copy()
+        if not np.all(width > 0):
+            raise ValueError("every spread must be positive")
+    K = _design(Z, Z, width if np.ndim(width) == 0 else width[:, None, None])  # (P, N, N): column j = sample j
     ones = np.ones((P, N, 1))
 
     if method == "exact":
@@ -244,7 +259,7 @@ def predict_batch(fit: BatchFit, Z: np.ndarray) -> np.ndarray:
     ``(P, G, d)``; returns ``(P, G, k)``.
     """
     Z = np.asarray(Z, dtype=float)
-    H = _design(Z, fit.centers, fit.width)  # (P, G, M)
+    H = _design(Z, fit.centers, fit._width3)  # (P, G, M)
     return H @ fit.weights + fit.bias[:, None, :]
 
 
@@ -258,7 +273,7 @@ def predict_grid_batch(fit: BatchFit, axes: Sequence[np.ndarray]) -> np.ndarray:
     """
     if len(axes) != fit.centers.shape[2]:
         raise ValueError(f"grid has {len(axes)} axes, networks have {fit.centers.shape[2]} inputs")
-    scale = -0.5 / (fit.width * fit.width)
+    scale = -0.5 / (fit._width3 * fit._width3)
     factors = []
     for i, ax in enumerate(axes):
         diff = np.asarray(ax, dtype=float)[None, :, None] - fit.centers[:, None, :, i]  # (P, Gi, M)
@@ -354,7 +369,7 @@ class RBFNetwork:
         self.centers_ = fit.centers[p][act].copy()  # normalized
         self.weights_ = fit.weights[p][act].copy()
         self.bias_ = fit.bias[p].copy()
-        self.width_ = fit.width
+        self.width_ = fit.width_of(p)
         self.train_mse_ = float(fit.train_mse[p])
 
     @classmethod
