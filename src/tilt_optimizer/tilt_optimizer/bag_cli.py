@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tilt_msgs_py.jsonutil import dumps
+
 EXIT_ERROR = 2
 
 __all__ = ["register", "info", "compare", "replay"]
@@ -40,10 +42,6 @@ def _read(path):
     return rec
 
 
-def _jsonable(obj):
-    from tilt_msgs_py.jsonutil import to_jsonable
-
-    return to_jsonable(obj)
 
 
 def _case_name(cfg: dict | None):
@@ -124,7 +122,7 @@ def info(path) -> dict:
 def cmd_info(args) -> int:
     out = info(args.file)
     if args.json:
-        print(json.dumps(_jsonable(out)))
+        print(dumps(out))
         return 0
     kind = (f"run record v{out['record_version']}" if out["record_version"] is not None
             else "recording of the suite's ROS topics")
@@ -236,7 +234,7 @@ def _plot_compare(png: Path, ra, rb, out, ea, eb) -> None:
 def cmd_compare(args) -> int:
     out = compare(args.a, args.b, png=args.png)
     if args.json:
-        print(json.dumps(_jsonable(out)))
+        print(dumps(out))
         return 0
     print(f"A: {out['a']}\nB: {out['b']}")
     print(f"{'configuration':26s} {'A':>24s} {'B':>24s}")
@@ -357,7 +355,7 @@ def _check_names(net, inputs, outputs) -> None:
 def cmd_replay(args) -> int:
     out = replay(args.file, args.network, via_node=args.via_node)
     if args.json:
-        print(json.dumps(_jsonable(out)))
+        print(dumps(out))
         return 0
     print(f"{out['file']} through {out['network']} ({out['via']}):")
     g = out["grid"]

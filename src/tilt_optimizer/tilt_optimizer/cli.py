@@ -14,21 +14,16 @@ shows the traceback instead).
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 
+from tilt_msgs_py.jsonutil import dumps
 
 from . import __version__
 
 EXIT_USAGE = 2
 
 
-def _jsonable(obj):
-    """Strict-JSON copy of a report (the suite's one convention: NaN/inf as null)."""
-    from tilt_msgs_py.jsonutil import to_jsonable
-
-    return to_jsonable(obj)
 
 
 def _parse_bounds(text: str | None):
@@ -161,7 +156,7 @@ def cmd_optimize(args) -> int:
         optimize_spread=args.optimize_spread,
     )
     if args.json:
-        print(json.dumps(_jsonable(report)))
+        print(dumps(report))
     else:
         print(_summary_line(report))
     return 0
@@ -172,7 +167,7 @@ def cmd_cases(args) -> int:
 
     rows = [get_case(n).describe() for n in case_names()]
     if args.json:
-        print(json.dumps(_jsonable(rows)))
+        print(dumps(rows))
     else:
         for r in rows:
             print(f"{r['name']:22s} N={r['n_samples']:<3d} grid {'x'.join(map(str, r['grid_shape'])):9s} {r['description']}")
@@ -194,7 +189,7 @@ def cmd_study(args) -> int:
         quiet=args.quiet,
     )
     if args.json:
-        print(json.dumps(_jsonable(result)))
+        print(dumps(result))
     else:
         for part in ("samples", "particles"):
             for row in result[part]:

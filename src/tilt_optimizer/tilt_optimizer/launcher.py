@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tilt_msgs_py.jsonutil import dumps
+
 __all__ = ["launch", "register", "NODES"]
 
 #: (package, executable, node name) of the suite's nodes
@@ -263,7 +265,7 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
 
 
 def _cmd_launch(args) -> int:
-    from .cli import _jsonable, _summary_line
+    from .cli import _summary_line
 
     options = {}
     for key in ("samples", "particles", "generations"):
@@ -274,7 +276,7 @@ def _cmd_launch(args) -> int:
     report = launch(args.case, seed=args.seed, in_process=args.in_process, model_nodes=args.model_nodes,
                     options=options, out_dir=args.out, timeout_s=args.timeout, quiet=args.quiet)
     if args.json:
-        print(json.dumps(_jsonable(report)))
+        print(dumps(report))
     else:
         print(_summary_line(report))
         print(f"launch: {report['launch']['mode']}, {len(report['launch']['model_nodes'])} model node(s), "

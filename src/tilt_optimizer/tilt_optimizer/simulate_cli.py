@@ -17,6 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
+from tilt_msgs_py.jsonutil import dumps, to_jsonable
+
 CASE = "xv15-short-period"
 
 
@@ -107,7 +109,6 @@ def _plot_ndi(path, res):
 
 def cmd_simulate(args) -> int:
     from .cases import get_case
-    from .cli import _jsonable
     from .short_period import ndi_loops, simulate_short_period
 
     from tilt_msgs_py.record import RunRecorder
@@ -166,12 +167,12 @@ def cmd_simulate(args) -> int:
         out["optimized_mse"] = report["optimized"]["mse"]
         out["random_mse_mean"] = report["baselines"]["random"]["mse_mean"]
     out["files"].append(f"{stem}.mcap")
-    recorder.result(_jsonable(out), time_response=history)
+    recorder.result(to_jsonable(out), time_response=history)
     recorder.close()
     with open(run_dir / name, "w") as fh:
-        json.dump(_jsonable(out), fh, indent=1)
+        fh.write(dumps(out, indent=1))
     if args.json:
-        print(json.dumps(_jsonable(out)))
+        print(dumps(out))
     elif args.which == "short-period":
         for lab, r in out["rms_error"].items():
             print(f"RMS error of the {lab} network: w {r['w']:.4g} m/s, q {r['q']:.4g} rad/s")

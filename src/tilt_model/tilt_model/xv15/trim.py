@@ -124,20 +124,20 @@ def trim(airspeed_mps: float, nacelle_deg: float, *, guess=None, delta_ail_deg: 
 
     cache = {}
 
-    def fun(z):
+    def cached(z):
+        """One model batch gives both residual and Jacobian; least_squares asks for them apart."""
         key = z.tobytes()
         if key not in cache:
             cache.clear()
             cache[key] = fun_and_jac(z)
-        r = cache[key][0]
+        return cache[key]
+
+    def fun(z):
+        r = cached(z)[0]
         return np.where(np.isfinite(r), r, 1e3)
 
     def jac(z):
-        key = z.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = fun_and_jac(z)
-        Jm = cache[key][1]
+        Jm = cached(z)[1]
         return np.where(np.isfinite(Jm), Jm, 0.0)
 
     starts = [np.asarray(guess, float)] if guess is not None else []
