@@ -42,8 +42,6 @@ def _read(path):
     return rec
 
 
-
-
 def _case_name(cfg: dict | None):
     if not cfg:
         return None

@@ -24,8 +24,6 @@ from . import __version__
 EXIT_USAGE = 2
 
 
-
-
 def _parse_bounds(text: str | None):
     if text is None:
         return None
