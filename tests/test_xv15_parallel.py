@@ -8,7 +8,7 @@ from tilt_model.xv15 import XV15Plant, trim
 def test_two_workers_give_the_same_numbers_bit_for_bit():
     base = trim(60.0, 30.0).inputs
     rng = np.random.default_rng(11)
-    X = np.tile(base, (2 * XV15Plant.chunk + 77, 1))
+    X = np.tile(base, (2 * XV15Plant.parallel_min + 77, 1))
     X[:, 6] += rng.uniform(-15, 15, X.shape[0])
     X[:, 12] = rng.uniform(-15, 15, X.shape[0])
     X[:, 1] = rng.uniform(-1, 1, X.shape[0])

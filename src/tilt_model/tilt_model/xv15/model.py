@@ -184,13 +184,17 @@ class XV15Plant(Plant):
         Variable("phi_dot", "rad/s"), Variable("theta_dot", "rad/s"), Variable("psi_dot", "rad/s"),
         Variable("u_dot", "m/s^2"), Variable("v_dot", "m/s^2"), Variable("w_dot", "m/s^2"),
     )
-    #: points per chunk (keeps the (chunk, K, radial) arrays cache-sized)
-    chunk = 1024
+    #: points per call of the core (bounds the memory of the per-rotor arrays, ~3 kB per
+    #: point; the blade-element arrays are blocked separately, rotor.BET_BLOCK)
+    chunk = 16384
+    #: smallest batch worth sending to worker processes
+    parallel_min = 2048
 
     def __init__(self, workers: int = 1):
         # Threads do not help (numpy holds the GIL between the many small operations);
-        # ``workers`` > 1 evaluates batches of at least two chunks on that many processes
-        # (tilt_model.xv15.parallel), bit-identical to one process.
+        # ``workers`` > 1 evaluates batches of at least ``parallel_min`` points on that many
+        # processes (tilt_model.xv15.parallel), bit-identical to one process (every point's
+        # numbers are independent of the batch it is computed in).
         if int(workers) < 1:
             raise ValueError("workers must be at least 1")
         self.workers = int(workers)
@@ -201,11 +205,11 @@ class XV15Plant(Plant):
 
     def _evaluate(self, x):
         N = x.shape[0]
-        if N <= self.chunk:
-            return self._chunk_eval(x)
-        if self.workers > 1 and N >= 2 * self.chunk:
+        if self.workers > 1 and N >= self.parallel_min:
             from .parallel import evaluate_parallel
 
             return evaluate_parallel(x, len(self.outputs), self.workers, self.chunk)
+        if N <= self.chunk:
+            return self._chunk_eval(x)
         res = [self._chunk_eval(x[i:i + self.chunk]) for i in range(0, N, self.chunk)]
         return np.concatenate([r[0] for r in res]), np.concatenate([r[1] for r in res])

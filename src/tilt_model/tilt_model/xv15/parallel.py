@@ -1,9 +1,9 @@
 """Large XV-15 batches on several processes (``XV15Plant(workers=n)``).
 
 numpy holds the GIL between the many small array operations of the blade-element passes,
-so threads do not help; processes do. The batch is split into ``workers`` contiguous parts
-at multiples of the plant's chunk size, so every chunk is computed exactly as in one
-process and the answer is bit-identical to ``workers=1``. Inputs and outputs travel
+so threads do not help; processes do. The batch is split into ``workers`` contiguous parts;
+each point's numbers do not depend on the batch it is computed in (tested), so the answer
+is bit-identical to ``workers=1``. Inputs and outputs travel
 through shared memory (``multiprocessing.shared_memory``); only block names and row ranges
 are sent to the workers. The pool starts on first use (``forkserver``, safe beside rclpy's
 threads) and stops at exit. As with any process pool, a script must start its work under
@@ -60,7 +60,6 @@ def evaluate_parallel(x: np.ndarray, n_out: int, workers: int, chunk: int):
     """``(y[N, n_out], ok[N])`` for validated inputs ``x[N, d]`` on ``workers`` processes."""
     n, d = x.shape
     per = -(-n // workers)
-    per = -(-per // chunk) * chunk  # whole chunks per worker: the same chunks as one process
     bounds = [(lo, min(n, lo + per)) for lo in range(0, n, per)]
     blocks = [SharedMemory(create=True, size=max(1, size)) for size in (x.nbytes, n * n_out * 8, n)]
     try:

@@ -54,6 +54,12 @@ class RotorGrid:
         self.cos_f, self.sin_f = np.cos(psi_f), np.sin(psi_f)
         self.twist = P.TWIST_RAD * (self.r - 0.75)  # linear twist about the 0.75R reference
         self.twist_f = P.TWIST_RAD * (self.r_f - 0.75)
+        # the same in the rotor-last layout of the passes: azimuth (K, 1), radial (J, 1)
+        # and the radial weights as a (3, J) matrix for the integrals over r
+        self.c_col, self.s_col = self.cos[:, None], self.sin[:, None]
+        self.r_col, self.twist_col = self.r[:, None], self.twist[:, None]
+        self.WT = np.ascontiguousarray(self.W.T)
+        self.WK = np.stack([self.cos, self.sin, self.cos * self.sin, self.sin**2, self.cos**2])
 
 
 GRID = RotorGrid()
@@ -61,14 +67,14 @@ _TLS = threading.local()
 
 
 def _workspace(m, K, J):
-    """Per-thread scratch arrays (M, K, J) for the blade element pass (no fresh
-    allocations per pass: large temporaries would be mmapped and page-faulted each time)."""
+    """Per-thread scratch arrays (K, J, m), contiguous, for the blade element pass (no
+    fresh allocations per pass: large temporaries would be mmapped and page-faulted)."""
     key = (K, J)
     ws = getattr(_TLS, "ws", None)
     if ws is None or ws[0] != key or ws[1] < m:
         cap = max(m, 512)
-        _TLS.ws = ws = (key, cap, [np.empty((cap, K, J)) for _ in range(12)])
-    return [b[:m] for b in ws[2]]
+        _TLS.ws = ws = (key, cap, [np.empty(cap * K * J) for _ in range(12)])
+    return [b[:K * J * m].reshape(K, J, m) for b in ws[2]]
 
 #: rotor constants
 SIGMA = P.SOLIDITY
@@ -81,12 +87,25 @@ NU2_MINUS_1 = 2.0 * P.HUB_SPRING_NMPRAD / (P.N_BLADES * P.BLADE_FLAP_INERTIA_KGM
 _XS = P.BLADE_CLMAX / (0.75 * (1.0 / 3.0) ** 0.25)  # peak of x / (1 + (x/x_s)^4) is 0.5699 x_s
 BETA0 = P.PRECONE_RAD  # gimbal: coning fixed at the precone (row 1 of Pi is the identity)
 
+# Layout: every array in the rotor code has the rotor index LAST -- (K, J, M) at the blade
+# elements, (K, M) per azimuth station, (M,) per rotor -- so numpy's inner loops run along
+# the M rotors, and every reduction (over r, over psi) adds the same terms in the same
+# order for every rotor.  A rotor's numbers therefore do not depend on which or how many
+# rotors share its batch, with one exception numpy makes for a batch of ONE (its
+# reductions then take another code path); the passes never run on fewer than two.
+
+
+def _radial(f, wts):
+    """sum_j wts_j f[:, j, :] for (K, J, M) -> (K, M) (a fixed-order reduction)."""
+    return np.sum(f * wts[None, :, None], axis=1)
+
 
 def _project(f, w, grid):
-    """(2/K) sum_k [cos, sin](psi_k) sum_j w_j f[:, k, j] -> (M, 2) first harmonics
+    """(2/K) sum_k [cos, sin](psi_k) sum_j w_j f[k, j, :] -> (M, 2) first harmonics
     (on the flap-integral azimuth set)."""
-    g = f @ w  # (M, K_f)
-    return np.stack([g @ grid.cos_f, g @ grid.sin_f], axis=1) * (2.0 / grid.K_f)
+    g = _radial(f, w)  # (K_f, M)
+    return np.stack([np.sum(g * grid.cos_f[:, None], axis=0),
+                     np.sum(g * grid.sin_f[:, None], axis=0)], axis=1) * (2.0 / grid.K_f)
 
 
 def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c, theta1s,
@@ -101,14 +120,13 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     same linear-aerodynamics [C_T, C_Ls, C_Mc] = c0 + Cl @ lambda (flapping included),
     which gives the inflow iteration its starting point.
     """
-    c = grid.cos_f[None, :, None]
-    s = grid.sin_f[None, :, None]
-    r = grid.r_f[None, None, :]
-    mx, my, mz = mu_x[:, None, None], mu_y[:, None, None], mu_z[:, None, None]
-    uT = r * (1.0 - r_bar[:, None, None]) + mx * s + my * c
-    th = (theta0[:, None, None] + grid.twist_f[None, None, :]
-          + theta1c[:, None, None] * c + theta1s[:, None, None] * s)
-    uP0 = mz + r * (p_bar[:, None, None] * s + q_bar[:, None, None] * c) + BETA0 * (my * s - mx * c)
+    c = grid.cos_f[:, None, None]  # (K_f, 1, 1)
+    s = grid.sin_f[:, None, None]
+    r = grid.r_f[None, :, None]  # (1, J_f, 1); per-rotor values broadcast as (M,)
+    mx, my, mz = mu_x, mu_y, mu_z
+    uT = r * (1.0 - r_bar) + (mx * s + my * c)
+    th = ((theta0 + theta1c * c + theta1s * s) + grid.twist_f[None, :, None])
+    uP0 = (mz + BETA0 * (my * s - mx * c)) + r * (p_bar * s + q_bar * c)
     wr = grid.w_f * grid.r_f  # flap moment arm r in the integral of eq. (6)
     f0 = uT * uT * th + uT * uP0
     fl = (-uT, -uT * r * c, -uT * r * s)  # d integrand / d [lambda0, lambda1c, lambda1s]
@@ -135,9 +153,13 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     # linear-aero loads: C_T from the mean of the integrand (weight w), the lift moments
     # from the harmonics of eq. (6)'s integrand: C_Mc = sigma a/4 F_c, C_Ls = sigma a/4 F_s
     wf = grid.w_f
-    mean0 = (f0 @ wf).mean(axis=1)
-    meanl = np.stack([(f @ wf).mean(axis=1) for f in fl], axis=1)  # (M, 3)
-    meanb = np.stack([(f1 @ wf).mean(axis=1), (f2 @ wf).mean(axis=1)], axis=1)  # (M, 2)
+
+    def mean(f):
+        return np.mean(_radial(f, wf), axis=0)
+
+    mean0 = mean(f0)
+    meanl = np.stack([mean(f) for f in fl], axis=1)  # (M, 3)
+    meanb = np.stack([mean(f1), mean(f2)], axis=1)  # (M, 2)
     kT, kM = 0.5 * SIGMA * A0, 0.25 * SIGMA * A0
     F0 = F_theta + np.einsum("mij,mj->mi", A, beta_base)
     FL = G + (A @ B)
@@ -147,7 +169,7 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
 
 
 def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRID, Bl=None):
-    """Eqs. (1)-(2) on the (M, K, radial) grid.
+    """Eqs. (1)-(2) on the (K, radial, M) grid.
 
     ``st``: dict of (M,) arrays (mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c,
     theta1s); ``lam``: (M,3) [lambda0, lambda1c, lambda1s] (lambda0 the uniform induced
@@ -155,32 +177,30 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     moments, positive for lift on the psi=90 / psi=0 side) and, when ``final``, C_H, C_S, C_Q.
     With ``Bl`` (M,2,3) = d beta / d lambda it also returns ``dC`` (M,3,3), the exact
     derivative of [C_T, C_Ls, C_Mc] with respect to lambda (flapping included), for the
-    Newton step of the inflow iteration.
+    Newton step of the inflow iteration.  M must be at least 2 (see the layout note).
     """
-    c, s = grid.cos[None, :], grid.sin[None, :]
-    b1c, b1s = beta[:, 0:1], beta[:, 1:2]
-    beta_k = BETA0 + b1c * c + b1s * s  # (M, K) eq. (7): beta_i = T_beta beta_MBC
-    dbeta_k = -b1c * s + b1s * c
-    mx, my = st["mu_x"][:, None], st["mu_y"][:, None]
+    c, s = grid.c_col, grid.s_col  # (K, 1)
+    b1c, b1s = beta[:, 0], beta[:, 1]
+    beta_k = BETA0 + (b1c * c + b1s * s)  # (K, M) eq. (7): beta_i = T_beta beta_MBC
+    dbeta_k = b1s * c - b1c * s
+    mx, my = st["mu_x"], st["mu_y"]
     inpl = my * s - mx * c
-    th_k = (st["theta0"][:, None] + (st["theta1c"][:, None] - KP * b1c) * c
-            + (st["theta1s"][:, None] - KP * b1s) * s)
-    A_k = st["mu_z"][:, None] - lam[:, 0:1] + beta_k * inpl
-    B_k = (st["p_bar"][:, None] * s + st["q_bar"][:, None] * c
-           - lam[:, 1:2] * c - lam[:, 2:3] * s - dbeta_k)
+    th_k = (st["theta0"] + (st["theta1c"] - KP * b1c) * c + (st["theta1s"] - KP * b1s) * s)
+    A_k = (st["mu_z"] - lam[:, 0]) + beta_k * inpl
+    B_k = (st["p_bar"] * s + st["q_bar"] * c) - (lam[:, 1] * c + lam[:, 2] * s) - dbeta_k
     m, K, J = lam.shape[0], grid.K, grid.r.size
     ws = _workspace(m, K, J)
     uT, uP, U2, U, alpha, x, y4, cl, cd, fp, t1, t2 = ws
-    r = grid.r[None, None, :]
-    np.add((r * (1.0 - st["r_bar"][:, None, None])), (mx * s + my * c)[:, :, None], out=uT)
-    np.multiply(r, B_k[:, :, None], out=uP)
-    uP += A_k[:, :, None]
+    r = grid.r_col  # (J, 1)
+    np.add((r * (1.0 - st["r_bar"]))[None], (mx * s + my * c)[:, None, :], out=uT)
+    np.multiply(r, B_k[:, None, :], out=uP)
+    uP += A_k[:, None, :]
     np.multiply(uT, uT, out=U2)
     np.multiply(uP, uP, out=t1)
     U2 += t1
     np.sqrt(U2, out=U)
     np.arctan2(uP, uT, out=alpha)
-    np.add(th_k[:, :, None], grid.twist[None, None, :], out=t1)
+    np.add(th_k[:, None, :], grid.twist_col[None], out=t1)
     alpha += t1
     # blade section: linear lift a0 alpha with a smooth stall, cl = x / (1 + (x/x_s)^4),
     # x = a0 alpha, whose peak is CLMAX (x_s = CLMAX / 0.5699), and a parabolic drag polar
@@ -199,12 +219,12 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     fp *= U  # eq. (2): dF_p / (1/2 rho c (Omega R)^2)
     cosb = np.cos(beta_k)
     k = SIGMA / (2.0 * grid.K)
-    FW = fp @ grid.W  # (M, K, 3) radial integrals with weights w, w r, w r^2
-    fp_w, fp_wr = FW[:, :, 0], FW[:, :, 1]
+    FW = np.matmul(grid.WT, fp)  # (K, 3, M) radial integrals with weights w, w r, w r^2
+    fp_w, fp_wr = FW[:, 0], FW[:, 1]
     out = {
-        "C_T": k * np.sum(fp_w * cosb, axis=1),  # eq. (1) T
-        "C_Ls": k * np.sum(fp_wr * s, axis=1),  # lift moment, sin psi side
-        "C_Mc": k * np.sum(fp_wr * c, axis=1),  # lift moment, cos psi side
+        "C_T": k * np.sum(fp_w * cosb, axis=0),  # eq. (1) T
+        "C_Ls": k * np.sum(fp_wr * s, axis=0),  # lift moment, sin psi side
+        "C_Mc": k * np.sum(fp_wr * c, axis=0),  # lift moment, cos psi side
     }
     if Bl is not None:
         # h = d fp / d alpha, g = d fp / d u_P (with theta held), in the buffers x, y4, t1, t2
@@ -225,21 +245,41 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
         g /= U2
         np.multiply(U, cd, out=t1)
         g += t1
-        GW = g @ grid.W
-        HW = h @ grid.W
-        G0, G1, G2 = GW[:, :, 0], GW[:, :, 1], GW[:, :, 2]
-        H0, H1 = HW[:, :, 0], HW[:, :, 1]
-        dC = np.empty((lam.shape[0], 3, 3))
-        for j in range(3):
-            db = Bl[:, 0, j:j + 1] * c + Bl[:, 1, j:j + 1] * s  # d beta_k / d lambda_j
-            ddb = -Bl[:, 0, j:j + 1] * s + Bl[:, 1, j:j + 1] * c
-            dA = db * inpl - (1.0 if j == 0 else 0.0)
-            dB = -ddb - (c if j == 1 else (s if j == 2 else 0.0))
-            dth = -KP * db
-            dC[:, 0, j] = k * np.sum(cosb * (G0 * dA + G1 * dB + H0 * dth), axis=1)
-            m1 = G1 * dA + G2 * dB + H1 * dth
-            dC[:, 1, j] = k * np.sum(s * m1, axis=1)
-            dC[:, 2, j] = k * np.sum(c * m1, axis=1)
+        GW = np.matmul(grid.WT, g)
+        HW = np.matmul(grid.WT[:2], h)
+        G0, G1, G2 = GW[:, 0], GW[:, 1], GW[:, 2]
+        H0, H1 = HW[:, 0], HW[:, 1]
+        # d beta_k / d lambda_j = Bl0j c + Bl1j s (=: db_j), its psi-derivative
+        # Bl1j c - Bl0j s (=: ddb_j); with dA_j = inpl db_j - [j=0], dB_j = -ddb_j - e_j
+        # (e = 0, c, s) and d theta_j = -KP db_j the load derivatives are
+        #   dC_T,j  = k sum_psi cosb (G0 dA_j + G1 dB_j + H0 dth_j)
+        #   dC_Ls,j = k sum_psi s m_j,  dC_Mc,j = k sum_psi c m_j,  m_j = G1 dA_j + G2 dB_j + H1 dth_j
+        # which, expanded in Bl, need only the azimuthal moments below (one matmul)
+        P0 = cosb * (G0 * inpl - KP * H0)
+        Q0 = cosb * G1
+        P1 = G1 * inpl - KP * H1
+        Xs = np.stack([P0, Q0, P1, G2, G1, cosb * G0])  # (6, K, M)
+        S = np.matmul(grid.WK, Xs)  # (6, 5, M): moments with c, s, c s, s^2, c^2
+        (P0c, P0s), (Q0c, Q0s) = S[0, :2], S[1, :2]
+        P1cs, P1ss, P1cc = S[2, 2], S[2, 3], S[2, 4]
+        G2cs, G2ss, G2cc = S[3, 2], S[3, 3], S[3, 4]
+        G1c, G1s = S[4, 0], S[4, 1]
+        T0 = np.sum(Xs[5], axis=0)
+        Bl0, Bl1 = Bl[:, 0, :].T, Bl[:, 1, :].T  # (3, M)
+        dC = np.empty((3, 3, m))
+        dC[0] = Bl0 * (P0c + Q0s) + Bl1 * (P0s - Q0c)
+        dC[0, 0] -= T0
+        dC[0, 1] -= Q0c
+        dC[0, 2] -= Q0s
+        dC[1] = Bl0 * (P1cs + G2ss) + Bl1 * (P1ss - G2cs)
+        dC[1, 0] -= G1s
+        dC[1, 1] -= G2cs
+        dC[1, 2] -= G2ss
+        dC[2] = Bl0 * (P1cc + G2cs) + Bl1 * (P1cs - G2cc)
+        dC[2, 0] -= G1c
+        dC[2, 1] -= G2cc
+        dC[2, 2] -= G2cs
+        dC = np.moveaxis(dC * k, -1, 0)  # (M, 3, 3)
         out["dC"] = dC
     if final:
         ft = t1
@@ -247,13 +287,72 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
         np.multiply(cl, uP, out=U2)  # U2 no longer needed
         ft -= U2
         ft *= U  # eq. (2): dF_t
-        FTW = ft @ grid.W
-        ft_w = FTW[:, :, 0]
+        FTW = np.matmul(grid.WT[:2], ft)
+        ft_w = FTW[:, 0]
         sinb = np.sin(beta_k)
-        out["C_H"] = k * np.sum(ft_w * s - fp_w * sinb * c, axis=1)  # eq. (1) H (aft +)
-        out["C_S"] = k * np.sum(-ft_w * c - fp_w * sinb * s, axis=1)  # eq. (1) S (right +)
-        out["C_Q"] = k * np.sum(FTW[:, :, 1] * cosb, axis=1)  # eq. (1) Q
+        out["C_H"] = k * np.sum(ft_w * s - fp_w * sinb * c, axis=0)  # eq. (1) H (aft +)
+        out["C_S"] = k * np.sum(-ft_w * c - fp_w * sinb * s, axis=0)  # eq. (1) S (right +)
+        out["C_Q"] = k * np.sum(FTW[:, 1] * cosb, axis=0)  # eq. (1) Q
     return out
+
+
+def _pitt_peters(mx, my, mz, lam0, derivative: bool = False):
+    """Eqs. (4)-(5) in the rotor-last layout: L (3, 3, M) and, with ``derivative``, its
+    exact derivative with respect to lambda0 (3, 3, M) (lambda0 enters through V_T, V and
+    the wake angle).  See pitt_peters_matrix."""
+    mu2 = mx * mx + my * my
+    mu = np.sqrt(mu2)
+    lam_t = lam0 - mz  # resultant inflow lambda_m - mu_z (down through the disc)
+    VT_raw = np.sqrt(mu2 + lam_t * lam_t)
+    VT = np.maximum(VT_raw, 1e-6)
+    num = mu2 + lam_t * (lam_t + lam0)
+    V_raw = num / VT
+    V = np.maximum(V_raw, 1e-3)  # eq. (5)
+    sa_raw = lam_t / VT
+    sa = np.clip(sa_raw, -0.999, 1.0)  # sin of the wake angle alpha
+    opsa = 1.0 + sa
+    tau = np.sqrt((1.0 - sa) / opsa)
+    pos = mu > 0
+    muq = np.where(pos, mu, 1.0)
+    cz = np.where(pos, mx / muq, 1.0)
+    sz = np.where(pos, my / muq, 0.0)
+    k1 = 0.5 / VT
+    k2 = _K15PI64 * tau / V
+    k3 = 4.0 / (opsa * V)
+    k4 = _K15PI64 * tau / VT
+    k5 = 4.0 * sa / (opsa * V)
+
+    def assemble(k1, k2, k3, k4, k5):
+        L = np.empty((3, 3) + np.shape(mx))
+        L[0, 0] = k1
+        L[0, 1] = -k2 * sz
+        L[0, 2] = k2 * cz
+        L[1, 0] = k4 * cz
+        L[1, 1] = (k3 - k5) * sz * cz
+        L[1, 2] = k5 * cz * cz + k3 * sz * sz
+        L[2, 0] = -k4 * sz
+        L[2, 1] = k5 * sz * sz + k3 * cz * cz
+        L[2, 2] = (k3 - k5) * sz * cz
+        return L
+
+    L = assemble(k1, k2, k3, k4, k5)
+    if not derivative:
+        return L
+    # d/d lambda0 of each factor; a clipped factor is constant
+    dVT = np.where(VT_raw > 1e-6, lam_t / VT, 0.0)
+    dV = np.where(V_raw > 1e-3, ((3.0 * lam_t + lam0) * VT - num * dVT) / (VT * VT), 0.0)
+    dsa = np.where((sa_raw > -0.999) & (sa_raw < 1.0), (VT - lam_t * dVT) / (VT * VT), 0.0)
+    # tau = sqrt((1 - sa) / (1 + sa)): d tau / d sa = -1 / ((1 + sa)^2 tau), and d sa = 0
+    # wherever tau = 0 (axial flow)
+    dtau = np.where(tau > 0, -dsa / (opsa * opsa * np.where(tau > 0, tau, 1.0)), 0.0)
+    dk1 = -0.5 * dVT / (VT * VT)
+    dk2 = _K15PI64 * (dtau * V - tau * dV) / (V * V)
+    den = opsa * V
+    dden = dsa * V + opsa * dV
+    dk3 = -4.0 * dden / (den * den)
+    dk4 = _K15PI64 * (dtau * VT - tau * dVT) / (VT * VT)
+    dk5 = 4.0 * (dsa * den - sa * dden) / (den * den)
+    return L, assemble(dk1, dk2, dk3, dk4, dk5)
 
 
 def pitt_peters_matrix(st, lam0):
@@ -266,69 +365,49 @@ def pitt_peters_matrix(st, lam0):
     Peters & HaQuang (1988) with the moments written as first-harmonic lift moments
     (lift on the downstream side -> more inflow there), see docs/xv15-model.md.
     """
-    mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
-    mu2 = mx * mx + my * my
-    mu = np.sqrt(mu2)
-    lam_t = lam0 - mz  # resultant inflow lambda_m - mu_z (down through the disc)
-    VT = np.maximum(np.sqrt(mu2 + lam_t * lam_t), 1e-6)
-    V = np.maximum((mu2 + lam_t * (lam_t + lam0)) / VT, 1e-3)  # eq. (5)
-    sa = np.clip(lam_t / VT, -0.999, 1.0)  # sin of the wake angle alpha
-    tau = np.sqrt((1.0 - sa) / (1.0 + sa))
-    pos = mu > 0
-    muq = np.where(pos, mu, 1.0)
-    cz = np.where(pos, mx / muq, 1.0)
-    sz = np.where(pos, my / muq, 0.0)
-    k1 = 0.5 / VT
-    k2 = _K15PI64 * tau / V
-    k3 = 4.0 / ((1.0 + sa) * V)
-    k4 = _K15PI64 * tau / VT
-    k5 = 4.0 * sa / ((1.0 + sa) * V)
-    Lm = np.empty((mx.shape[0], 3, 3))
-    Lm[:, 0, 0] = k1
-    Lm[:, 0, 1] = -k2 * sz
-    Lm[:, 0, 2] = k2 * cz
-    Lm[:, 1, 0] = k4 * cz
-    Lm[:, 1, 1] = (k3 - k5) * sz * cz
-    Lm[:, 1, 2] = k5 * cz * cz + k3 * sz * sz
-    Lm[:, 2, 0] = -k4 * sz
-    Lm[:, 2, 1] = k5 * sz * sz + k3 * cz * cz
-    Lm[:, 2, 2] = (k3 - k5) * sz * cz
-    return Lm
+    return np.moveaxis(_pitt_peters(st["mu_x"], st["mu_y"], st["mu_z"], lam0), -1, 0)
+
+
+def _matvec(A, x):
+    """(3, 3, M) @ (3, M) -> (3, M), a fixed-order sum."""
+    return A[:, 0] * x[0] + A[:, 1] * x[1] + A[:, 2] * x[2]
 
 
 def _solve3(J, R):
-    """Batched 3x3 linear solve J x = R by Cramer's rule (M small systems)."""
-    a, b, c = J[:, 0, 0], J[:, 0, 1], J[:, 0, 2]
-    d, e, f = J[:, 1, 0], J[:, 1, 1], J[:, 1, 2]
-    g, h, i = J[:, 2, 0], J[:, 2, 1], J[:, 2, 2]
+    """Batched 3x3 linear solve J x = R by Cramer's rule: J (3, 3, M), R (3, M)."""
+    a, b, c = J[0, 0], J[0, 1], J[0, 2]
+    d, e, f = J[1, 0], J[1, 1], J[1, 2]
+    g, h, i = J[2, 0], J[2, 1], J[2, 2]
     A_, B_, C_ = e * i - f * h, f * g - d * i, d * h - e * g
     det = a * A_ + b * B_ + c * C_
-    r0, r1, r2 = R[:, 0], R[:, 1], R[:, 2]
+    r0, r1, r2 = R[0], R[1], R[2]
     x0 = r0 * A_ + r1 * (c * h - b * i) + r2 * (b * f - c * e)
     x1 = r0 * B_ + r1 * (a * i - c * g) + r2 * (c * d - a * f)
     x2 = r0 * C_ + r1 * (b * g - a * h) + r2 * (a * e - b * d)
     with np.errstate(divide="ignore", invalid="ignore"):
-        return np.stack([x0, x1, x2], axis=1) / det[:, None]
+        return np.stack([x0, x1, x2]) / det
 
 
 def _newton_inflow(st, lam, C0, dC, lam_ref, n_iter):
-    """n_iter Newton iterations of lambda = L_nl(lambda0) (C0 + dC (lambda - lam_ref))."""
-    eps = 1e-7
-    x = lam
-    m = x.shape[0]
-    st2 = {k: np.concatenate([st[k], st[k]]) for k in ("mu_x", "mu_y", "mu_z")}
-    eye = np.eye(3)[None]
+    """n_iter Newton iterations of lambda = L_nl(lambda0) (C0 + dC (lambda - lam_ref)),
+    all (M, 3) / (M, 3, 3) in and out; the Jacobian holds the exact d L_nl / d lambda0."""
+    mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
+    x = np.ascontiguousarray(lam.T)  # (3, M)
+    C0t, reft = C0.T, lam_ref.T
+    D = np.moveaxis(dC, 0, -1)  # (3, 3, M)
     for _ in range(n_iter):
-        Cx = C0 + np.einsum("mij,mj->mi", dC, x - lam_ref)
-        L2 = pitt_peters_matrix(st2, np.concatenate([x[:, 0], x[:, 0] + eps]))
-        Lm = L2[:m]
-        dLm = (L2[m:] - Lm) / eps
-        R = x - np.einsum("mij,mj->mi", Lm, Cx)
-        J = eye - Lm @ dC
-        J[:, :, 0] -= np.einsum("mij,mj->mi", dLm, Cx)
+        Cx = C0t + _matvec(D, x - reft)
+        L, dL = _pitt_peters(mx, my, mz, x[0], derivative=True)
+        R = x - _matvec(L, Cx)
+        # J = I - L dC - (dL/d lambda0 Cx) e0^T
+        J = -(L[:, :, None, :] * D[None, :, :, :]).sum(axis=1)
+        J[0, 0] += 1.0
+        J[1, 1] += 1.0
+        J[2, 2] += 1.0
+        J[:, 0] -= _matvec(dL, Cx)
         dx = _solve3(J, R)
         x = x - np.clip(np.where(np.isfinite(dx), dx, 0.0), -0.05, 0.05)
-    return x
+    return np.ascontiguousarray(x.T)
 
 
 def _initial_lambda0(st):
@@ -348,8 +427,34 @@ def _initial_lambda0(st):
     return lam0
 
 
+#: rotors per blade-element block: keeps the (block, K, radial) temporaries cache-sized
+BET_BLOCK = 2048
+N_EXACT = 2
+N_INIT = 2
+N_FIRST = 2
+BROYDEN = False
+
+
+def _blocked_pass(st, lam, beta, Bl, block, grid):
+    """blade_element_pass over ``block``-sized slices of the rotors, outputs concatenated.
+
+    Every rotor's numbers are computed by exactly the same operations whatever its block
+    or position in it, so the result is bit-identical however a batch is split."""
+    M = lam.shape[0]
+    if M <= block:
+        return blade_element_pass(st, lam, beta, True, grid, Bl=Bl)
+    n_blocks = -(-M // block)
+    edges = (np.arange(n_blocks + 1) * M) // n_blocks  # balanced: no block of one rotor
+    parts = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        sl = slice(lo, hi)
+        parts.append(blade_element_pass({k: v[sl] for k, v in st.items()}, lam[sl], beta[sl], True, grid,
+                                        Bl=None if Bl is None else Bl[sl]))
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
 def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER,
-                grid: RotorGrid = GRID):
+                grid: RotorGrid = GRID, block: int = BET_BLOCK):
     """Solve inflow (eqs. 3-5) and flapping (eq. 9) to convergence for every rotor.
 
     Per-rotor iteration: flapping from the current inflow (affine, exact), a blade
@@ -357,9 +462,13 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     respect to the inflow, then a Newton step of eq. (4).  Each rotor stops when the Newton
     step (largest change of [lambda0, lambda1c, lambda1s]) is below ``tol``; its loads are
     those of that last pass.  Rotors still moving after ``max_iter`` passes (or non-finite)
-    come back with ``converged=False``.
+    come back with ``converged=False``.  Each pass runs over all rotors still moving, in
+    blocks of ``block`` for the blade-element arrays, so the slow few of a large batch
+    share their passes instead of paying the per-pass overhead once per chunk.
     """
     M = st["theta0"].shape[0]
+    if M < 2:
+        raise ValueError("solve_rotor needs at least two rotors (the layout note)")
     beta_base, Bl, c0, Cl = flapping_coefficients(st["mu_x"], st["mu_y"], st["mu_z"], st["p_bar"],
                                           st["q_bar"], st["r_bar"], st["theta0"],
                                           st["theta1c"], st["theta1s"], grid)
@@ -367,25 +476,30 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     # linear-aerodynamics loads (affine in lambda), a few O(M) Newton iterations
     lam = np.zeros((M, 3))
     lam[:, 0] = _initial_lambda0(st)
-    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), 3)
+    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), N_INIT)
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
     lam_out = np.full((M, 3), np.nan)
     beta_out = np.full((M, 2), np.nan)
     dC_store = np.zeros((M, 3, 3))
+    lam_prev = np.zeros((M, 3))
+    C_prev = np.zeros((M, 3))
     active = np.arange(M)
     for it in range(max_iter):
         if active.size == 0:
             break
+        padded = active.size == 1
+        if padded:  # never a pass of one rotor (layout note): run it twice
+            active = np.repeat(active, 2)
         sub = {k: v[active] for k, v in st.items()}
         la = lam[active]
         Bs = Bl[active]
         beta = beta_base[active] + np.einsum("mij,mj->mi", Bs, la)
         # exact derivative on the first two passes; later passes (which only confirm the
         # quadratic convergence) reuse it: the chord step differs by O(|dJ| |R|) ~ 1e-13
-        fresh = it < 2
-        bet = blade_element_pass(sub, la, beta, True, grid, Bl=Bs if fresh else None)
+        fresh = it < N_EXACT
+        bet = _blocked_pass(sub, la, beta, Bs if fresh else None, block, grid)
         for k in out:
             out[k][active] = bet[k]
         lam_out[active] = la
@@ -393,11 +507,22 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         Ck = np.stack([bet["C_T"], bet["C_Ls"], bet["C_Mc"]], axis=1)
         if fresh:
             dC_store[active] = bet["dC"]
+        elif BROYDEN:
+            sk = la - lam_prev[active]
+            yk = Ck - C_prev[active]
+            D = dC_store[active]
+            den = np.sum(sk * sk, axis=1)
+            good = den > 1e-30
+            upd = (yk - np.einsum("mij,mj->mi", D, sk)) / np.where(good, den, 1.0)[:, None]
+            D = D + np.where(good[:, None, None], upd[:, :, None] * sk[:, None, :], 0.0)
+            dC_store[active] = D
+        lam_prev[active] = la
+        C_prev[active] = Ck
         dC = dC_store[active]
         # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
         # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
         # lambda0 (V_T, V, wake angle) kept in a few inner Newton iterations (O(M) each)
-        x = _newton_inflow(sub, la, Ck, dC, la, 2 if it == 0 else 1)
+        x = _newton_inflow(sub, la, Ck, dC, la, N_FIRST if it == 0 else 1)
         step = x - la
         change = np.max(np.abs(step), axis=1)
         finite = np.isfinite(change) & (np.abs(x[:, 0]) < 1.0) & np.isfinite(bet["C_T"])
@@ -406,6 +531,8 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         done = finite & (change < tol)
         converged[active[done]] = True
         active = active[finite & ~done]
+        if padded:
+            active = active[:1]
     out["lambda"] = lam_out
     out["beta"] = beta_out
     out["converged"] = converged
