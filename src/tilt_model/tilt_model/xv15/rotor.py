@@ -296,12 +296,23 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
     return out
 
 
-def _pitt_peters(mx, my, mz, lam0, derivative: bool = False):
-    """Eqs. (4)-(5) in the rotor-last layout: L (3, 3, M) and, with ``derivative``, its
-    exact derivative with respect to lambda0 (3, 3, M) (lambda0 enters through V_T, V and
-    the wake angle).  See pitt_peters_matrix."""
+def _wind_geometry(mx, my):
+    """The lambda-independent part of eqs. (4)-(5): mu^2 and the direction (cos, sin) of
+    the in-plane wind in hub axes (x for axial flow), with the products L_nl needs."""
     mu2 = mx * mx + my * my
     mu = np.sqrt(mu2)
+    pos = mu > 0
+    muq = np.where(pos, mu, 1.0)
+    cz = np.where(pos, mx / muq, 1.0)
+    sz = np.where(pos, my / muq, 0.0)
+    return mu2, cz, sz, sz * cz, cz * cz, sz * sz
+
+
+def _pitt_peters(geo, mz, lam0, derivative: bool = False):
+    """Eqs. (4)-(5) in the rotor-last layout: L (3, 3, M) and, with ``derivative``, its
+    exact derivative with respect to lambda0 (3, 3, M) (lambda0 enters through V_T, V and
+    the wake angle).  ``geo`` from _wind_geometry.  See pitt_peters_matrix."""
+    mu2, cz, sz, szcz, cz2, sz2 = geo
     lam_t = lam0 - mz  # resultant inflow lambda_m - mu_z (down through the disc)
     VT_raw = np.sqrt(mu2 + lam_t * lam_t)
     VT = np.maximum(VT_raw, 1e-6)
@@ -312,27 +323,23 @@ def _pitt_peters(mx, my, mz, lam0, derivative: bool = False):
     sa = np.clip(sa_raw, -0.999, 1.0)  # sin of the wake angle alpha
     opsa = 1.0 + sa
     tau = np.sqrt((1.0 - sa) / opsa)
-    pos = mu > 0
-    muq = np.where(pos, mu, 1.0)
-    cz = np.where(pos, mx / muq, 1.0)
-    sz = np.where(pos, my / muq, 0.0)
     k1 = 0.5 / VT
     k2 = _K15PI64 * tau / V
     k3 = 4.0 / (opsa * V)
     k4 = _K15PI64 * tau / VT
-    k5 = 4.0 * sa / (opsa * V)
+    k5 = sa * k3
 
     def assemble(k1, k2, k3, k4, k5):
-        L = np.empty((3, 3) + np.shape(mx))
+        L = np.empty((3, 3) + np.shape(mz))
         L[0, 0] = k1
         L[0, 1] = -k2 * sz
         L[0, 2] = k2 * cz
         L[1, 0] = k4 * cz
-        L[1, 1] = (k3 - k5) * sz * cz
-        L[1, 2] = k5 * cz * cz + k3 * sz * sz
+        L[1, 1] = (k3 - k5) * szcz
+        L[1, 2] = k5 * cz2 + k3 * sz2
         L[2, 0] = -k4 * sz
-        L[2, 1] = k5 * sz * sz + k3 * cz * cz
-        L[2, 2] = (k3 - k5) * sz * cz
+        L[2, 1] = k5 * sz2 + k3 * cz2
+        L[2, 2] = L[1, 1]
         return L
 
     L = assemble(k1, k2, k3, k4, k5)
@@ -340,18 +347,16 @@ def _pitt_peters(mx, my, mz, lam0, derivative: bool = False):
         return L
     # d/d lambda0 of each factor; a clipped factor is constant
     dVT = np.where(VT_raw > 1e-6, lam_t / VT, 0.0)
-    dV = np.where(V_raw > 1e-3, ((3.0 * lam_t + lam0) * VT - num * dVT) / (VT * VT), 0.0)
-    dsa = np.where((sa_raw > -0.999) & (sa_raw < 1.0), (VT - lam_t * dVT) / (VT * VT), 0.0)
+    dV = np.where(V_raw > 1e-3, ((3.0 * lam_t + lam0) - V * dVT) / VT, 0.0)
+    dsa = np.where((sa_raw > -0.999) & (sa_raw < 1.0), (1.0 - sa * dVT) / VT, 0.0)
     # tau = sqrt((1 - sa) / (1 + sa)): d tau / d sa = -1 / ((1 + sa)^2 tau), and d sa = 0
     # wherever tau = 0 (axial flow)
     dtau = np.where(tau > 0, -dsa / (opsa * opsa * np.where(tau > 0, tau, 1.0)), 0.0)
-    dk1 = -0.5 * dVT / (VT * VT)
-    dk2 = _K15PI64 * (dtau * V - tau * dV) / (V * V)
-    den = opsa * V
-    dden = dsa * V + opsa * dV
-    dk3 = -4.0 * dden / (den * den)
-    dk4 = _K15PI64 * (dtau * VT - tau * dVT) / (VT * VT)
-    dk5 = 4.0 * (dsa * den - sa * dden) / (den * den)
+    dk1 = -k1 * dVT / VT
+    dk2 = (_K15PI64 * dtau - k2 * dV) / V
+    dk3 = -k3 * (dsa / opsa + dV / V)
+    dk4 = (_K15PI64 * dtau - k4 * dVT) / VT
+    dk5 = dsa * k3 + sa * dk3
     return L, assemble(dk1, dk2, dk3, dk4, dk5)
 
 
@@ -365,7 +370,8 @@ def pitt_peters_matrix(st, lam0):
     Peters & HaQuang (1988) with the moments written as first-harmonic lift moments
     (lift on the downstream side -> more inflow there), see docs/xv15-model.md.
     """
-    return np.moveaxis(_pitt_peters(st["mu_x"], st["mu_y"], st["mu_z"], lam0), -1, 0)
+    geo = _wind_geometry(st["mu_x"], st["mu_y"])
+    return np.moveaxis(_pitt_peters(geo, st["mu_z"], lam0), -1, 0)
 
 
 def _matvec(A, x):
@@ -391,16 +397,20 @@ def _solve3(J, R):
 def _newton_inflow(st, lam, C0, dC, lam_ref, n_iter):
     """n_iter Newton iterations of lambda = L_nl(lambda0) (C0 + dC (lambda - lam_ref)),
     all (M, 3) / (M, 3, 3) in and out; the Jacobian holds the exact d L_nl / d lambda0."""
-    mx, my, mz = st["mu_x"], st["mu_y"], st["mu_z"]
+    geo = _wind_geometry(st["mu_x"], st["mu_y"])
+    mz = st["mu_z"]
     x = np.ascontiguousarray(lam.T)  # (3, M)
     C0t, reft = C0.T, lam_ref.T
-    D = np.moveaxis(dC, 0, -1)  # (3, 3, M)
+    D = np.ascontiguousarray(np.moveaxis(dC, 0, -1))  # (3, 3, M)
+    LD = np.empty_like(D)
     for _ in range(n_iter):
         Cx = C0t + _matvec(D, x - reft)
-        L, dL = _pitt_peters(mx, my, mz, x[0], derivative=True)
+        L, dL = _pitt_peters(geo, mz, x[0], derivative=True)
         R = x - _matvec(L, Cx)
         # J = I - L dC - (dL/d lambda0 Cx) e0^T
-        J = -(L[:, :, None, :] * D[None, :, :, :]).sum(axis=1)
+        for i in range(3):
+            LD[i] = L[i, 0] * D[0] + L[i, 1] * D[1] + L[i, 2] * D[2]
+        J = -LD
         J[0, 0] += 1.0
         J[1, 1] += 1.0
         J[2, 2] += 1.0
@@ -428,27 +438,28 @@ def _initial_lambda0(st):
 
 
 #: rotors per blade-element block: keeps the (block, K, radial) temporaries cache-sized
-BET_BLOCK = 2048
+BET_BLOCK = 1024
+#: passes with the exact load derivative; inner Newton iterations of eq. (4) for the
+#: linear-aerodynamics start and on the first pass (one on each later pass)
 N_EXACT = 2
 N_INIT = 2
 N_FIRST = 2
-BROYDEN = False
 
 
-def _blocked_pass(st, lam, beta, Bl, block, grid):
+def _blocked_pass(st, lam, beta, Bl, block, grid, final=True):
     """blade_element_pass over ``block``-sized slices of the rotors, outputs concatenated.
 
     Every rotor's numbers are computed by exactly the same operations whatever its block
     or position in it, so the result is bit-identical however a batch is split."""
     M = lam.shape[0]
     if M <= block:
-        return blade_element_pass(st, lam, beta, True, grid, Bl=Bl)
+        return blade_element_pass(st, lam, beta, final, grid, Bl=Bl)
     n_blocks = -(-M // block)
     edges = (np.arange(n_blocks + 1) * M) // n_blocks  # balanced: no block of one rotor
     parts = []
     for lo, hi in zip(edges[:-1], edges[1:]):
         sl = slice(lo, hi)
-        parts.append(blade_element_pass({k: v[sl] for k, v in st.items()}, lam[sl], beta[sl], True, grid,
+        parts.append(blade_element_pass({k: v[sl] for k, v in st.items()}, lam[sl], beta[sl], final, grid,
                                         Bl=None if Bl is None else Bl[sl]))
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
@@ -483,8 +494,6 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     lam_out = np.full((M, 3), np.nan)
     beta_out = np.full((M, 2), np.nan)
     dC_store = np.zeros((M, 3, 3))
-    lam_prev = np.zeros((M, 3))
-    C_prev = np.zeros((M, 3))
     active = np.arange(M)
     for it in range(max_iter):
         if active.size == 0:
@@ -492,43 +501,37 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         padded = active.size == 1
         if padded:  # never a pass of one rotor (layout note): run it twice
             active = np.repeat(active, 2)
-        sub = {k: v[active] for k, v in st.items()}
-        la = lam[active]
-        Bs = Bl[active]
-        beta = beta_base[active] + np.einsum("mij,mj->mi", Bs, la)
-        # exact derivative on the first two passes; later passes (which only confirm the
-        # quadratic convergence) reuse it: the chord step differs by O(|dJ| |R|) ~ 1e-13
+        # rows of the rotors still moving (all of them, as a plain slice, on the first passes)
+        rows = slice(None) if active.size == M else active
+        sub = st if active.size == M else {k: v[rows] for k, v in st.items()}
+        la = lam[rows]
+        Bs = Bl[rows]
+        beta = beta_base[rows] + np.einsum("mij,mj->mi", Bs, la)
+        # exact derivative on the first N_EXACT passes; later passes (which only confirm
+        # the quadratic convergence) reuse it: the chord step differs by O(|dJ| |R|) ~ 1e-13
         fresh = it < N_EXACT
-        bet = _blocked_pass(sub, la, beta, Bs if fresh else None, block, grid)
+        # the first pass is never taken as the last (it starts from the linear-aero guess),
+        # so it skips the in-plane and torque loads, which are only kept from the last pass
+        final = it > 0
+        bet = _blocked_pass(sub, la, beta, Bs if fresh else None, block, grid, final)
         for k in out:
-            out[k][active] = bet[k]
-        lam_out[active] = la
-        beta_out[active] = beta
+            if k in bet:
+                out[k][rows] = bet[k]
+        lam_out[rows] = la
+        beta_out[rows] = beta
         Ck = np.stack([bet["C_T"], bet["C_Ls"], bet["C_Mc"]], axis=1)
         if fresh:
-            dC_store[active] = bet["dC"]
-        elif BROYDEN:
-            sk = la - lam_prev[active]
-            yk = Ck - C_prev[active]
-            D = dC_store[active]
-            den = np.sum(sk * sk, axis=1)
-            good = den > 1e-30
-            upd = (yk - np.einsum("mij,mj->mi", D, sk)) / np.where(good, den, 1.0)[:, None]
-            D = D + np.where(good[:, None, None], upd[:, :, None] * sk[:, None, :], 0.0)
-            dC_store[active] = D
-        lam_prev[active] = la
-        C_prev[active] = Ck
-        dC = dC_store[active]
+            dC_store[rows] = bet["dC"]
         # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
         # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
-        # lambda0 (V_T, V, wake angle) kept in a few inner Newton iterations (O(M) each)
-        x = _newton_inflow(sub, la, Ck, dC, la, N_FIRST if it == 0 else 1)
+        # lambda0 (V_T, V, wake angle) kept in the inner Newton iterations (O(M) each)
+        x = _newton_inflow(sub, la, Ck, dC_store[rows], la, N_FIRST if it == 0 else 1)
         step = x - la
         change = np.max(np.abs(step), axis=1)
         finite = np.isfinite(change) & (np.abs(x[:, 0]) < 1.0) & np.isfinite(bet["C_T"])
-        lam[active] = np.where(finite[:, None], x, la)
-        iters[active] = it + 1
-        done = finite & (change < tol)
+        lam[rows] = np.where(finite[:, None], x, la)
+        iters[rows] = it + 1
+        done = finite & (change < tol) & final
         converged[active[done]] = True
         active = active[finite & ~done]
         if padded:
