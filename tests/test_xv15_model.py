@@ -67,13 +67,33 @@ def test_nacelle_outside_range(plant, nac):
 def test_vectorized_equals_per_point_loop(plant):
     X = random_points(plant, 300, seed=1)
     X[:100, 0:3] *= 0.1  # a share of gentle states as well
-    batch = plant.evaluate_batch(X)  # > one chunk: chunked and threaded path
+    batch = plant.evaluate_batch(X)
     loop = [plant.evaluate_batch(X[i:i + 1]) for i in range(X.shape[0])]
     ok = np.array([r.ok[0] for r in loop])
     Y = np.vstack([r.outputs for r in loop])
     assert np.array_equal(ok, batch.ok)
     assert ok.mean() > 0.9
     assert np.max(np.abs(Y[ok] - batch.outputs[ok])) <= 1e-12
+
+
+def test_a_points_answer_does_not_depend_on_its_batch(plant, monkeypatch):
+    # bit for bit: reordered, cut into uneven blade-element blocks, or alone -- what makes
+    # XV15Plant(workers=n) and split ROS batches give the same numbers as one process
+    from tilt_model.xv15 import rotor
+
+    X = random_points(plant, 240, seed=5)
+    X[:120, 0:3] *= 0.1
+    ref = plant.evaluate_batch(X)
+    perm = np.random.default_rng(3).permutation(X.shape[0])
+    shuffled = plant.evaluate_batch(X[perm])
+    np.testing.assert_array_equal(shuffled.outputs, ref.outputs[perm])
+    np.testing.assert_array_equal(shuffled.ok, ref.ok[perm])
+    monkeypatch.setattr(rotor, "BET_BLOCK", 37)  # many blocks of 36-37 rotors
+    blocked = plant.evaluate_batch(X[5:203])
+    np.testing.assert_array_equal(blocked.outputs, ref.outputs[5:203])
+    monkeypatch.undo()
+    for i in (0, 7, 150, 239):
+        np.testing.assert_array_equal(plant.evaluate_batch(X[i:i + 1]).outputs[0], ref.outputs[i])
 
 
 def test_unconverged_points_are_reported(plant):

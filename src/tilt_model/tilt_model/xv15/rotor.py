@@ -59,6 +59,10 @@ class RotorGrid:
         self.c_col, self.s_col = self.cos[:, None], self.sin[:, None]
         self.r_col, self.twist_col = self.r[:, None], self.twist[:, None]
         self.WT = np.ascontiguousarray(self.W.T)
+        # flap integrals: radial weights [w r, w] (2, J_f), azimuthal first harmonics
+        # (2/K_f)[cos, sin] (2, K_f) 
+        self.W_f = np.stack([self.w_f * self.r_f, self.w_f])
+        self.HK_f = np.stack([self.cos_f, self.sin_f]) * (2.0 / self.K_f)
         self.WK = np.stack([self.cos, self.sin, self.cos * self.sin, self.sin**2, self.cos**2])
 
 
@@ -89,23 +93,12 @@ BETA0 = P.PRECONE_RAD  # gimbal: coning fixed at the precone (row 1 of Pi is the
 
 # Layout: every array in the rotor code has the rotor index LAST -- (K, J, M) at the blade
 # elements, (K, M) per azimuth station, (M,) per rotor -- so numpy's inner loops run along
-# the M rotors, and every reduction (over r, over psi) adds the same terms in the same
-# order for every rotor.  A rotor's numbers therefore do not depend on which or how many
-# rotors share its batch, with one exception numpy makes for a batch of ONE (its
-# reductions then take another code path); the passes never run on fewer than two.
-
-
-def _radial(f, wts):
-    """sum_j wts_j f[:, j, :] for (K, J, M) -> (K, M) (a fixed-order reduction)."""
-    return np.sum(f * wts[None, :, None], axis=1)
-
-
-def _project(f, w, grid):
-    """(2/K) sum_k [cos, sin](psi_k) sum_j w_j f[k, j, :] -> (M, 2) first harmonics
-    (on the flap-integral azimuth set)."""
-    g = _radial(f, w)  # (K_f, M)
-    return np.stack([np.sum(g * grid.cos_f[:, None], axis=0),
-                     np.sum(g * grid.sin_f[:, None], axis=0)], axis=1) * (2.0 / grid.K_f)
+# the M rotors, and every reduction (over r, over psi: sums along an axis or a fixed
+# weight matrix times a (.., M) array) adds the same terms in the same order for every
+# rotor.  A rotor's numbers therefore do not depend on which or how many rotors share its
+# batch (tested bit for bit), with one exception: numpy takes another code path for a
+# batch of ONE rotor (a matrix-vector product, a contiguous sum), so no function here
+# ever runs on fewer than two rotors (solve_rotor pads a lone rotor to two).
 
 
 def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c, theta1s,
@@ -124,18 +117,33 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     s = grid.sin_f[:, None, None]
     r = grid.r_f[None, :, None]  # (1, J_f, 1); per-rotor values broadcast as (M,)
     mx, my, mz = mu_x, mu_y, mu_z
+    M = np.shape(mu_x)[0]
+    Kf, Jf = grid.K_f, grid.r_f.size
     uT = r * (1.0 - r_bar) + (mx * s + my * c)
     th = ((theta0 + theta1c * c + theta1s * s) + grid.twist_f[None, :, None])
     uP0 = (mz + BETA0 * (my * s - mx * c)) + r * (p_bar * s + q_bar * c)
-    wr = grid.w_f * grid.r_f  # flap moment arm r in the integral of eq. (6)
-    f0 = uT * uT * th + uT * uP0
-    fl = (-uT, -uT * r * c, -uT * r * s)  # d integrand / d [lambda0, lambda1c, lambda1s]
-    F_theta = _project(f0, wr, grid)  # (M, 2)
-    G = np.stack([_project(f, wr, grid) for f in fl], axis=2)  # (M, 2, 3): d/d lambda
     inplane = my * s - mx * c  # d u_P / d beta (in-plane wind along the flapped blade)
-    f1 = -KP * uT * uT * c + uT * (r * s + c * inplane)  # coefficient of beta1c
-    f2 = -KP * uT * uT * s + uT * (-r * c + s * inplane)  # coefficient of beta1s
-    A = np.stack([_project(f1, wr, grid), _project(f2, wr, grid)], axis=2)  # (M, 2, 2)
+    # the six integrands of eq. (6), stacked: the load with lambda = beta = 0, its
+    # derivatives with respect to [lambda0, lambda1c, lambda1s], and the coefficients of
+    # beta1c and beta1s
+    F = np.empty((6, Kf, Jf, M))
+    np.multiply(uT, th, out=F[0])
+    F[0] += uP0
+    F[0] *= uT
+    np.negative(uT, out=F[1])
+    np.multiply(F[1], r * c, out=F[2])
+    np.multiply(F[1], r * s, out=F[3])
+    uT2k = -KP * uT * uT
+    F[4] = uT2k * c + uT * (r * s + c * inplane)
+    F[5] = uT2k * s + uT * (-r * c + s * inplane)
+    # radial integrals with the flap moment arm (w r) and for the thrust (w), then the
+    # azimuthal first harmonics and means (fixed-order matrix products, layout note)
+    Rad = np.matmul(grid.W_f, F.reshape(6 * Kf, Jf, M)).reshape(6, Kf, 2, M)
+    H = np.matmul(grid.HK_f, Rad[:, :, 0])  # (6, 2, M): (2/K) sum cos / sin of the w r integral
+    Mean = np.sum(Rad[:, :, 1], axis=1) * (1.0 / Kf)  # (6, M): mean of the w integral
+    F_theta = H[0].T  # (M, 2)
+    G = np.moveaxis(H[1:4], -1, 0).transpose(0, 2, 1)  # (M, 2, 3): d/d lambda
+    A = np.moveaxis(H[4:6], -1, 0).transpose(0, 2, 1)  # (M, 2, 2)
     # eq. (9): Pi beta = Sigma, with Pi = (nu^2 - 1) I for the cyclic rows (gimbal spring
     # + centrifugal) and the aerodynamic part of Sigma that depends on beta moved left:
     #   [(nu^2-1) I - gamma/2 A] beta = [2 p, -2 q] + gamma/2 (F_theta + G lambda)
@@ -152,14 +160,9 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     B = h * (inv @ G)
     # linear-aero loads: C_T from the mean of the integrand (weight w), the lift moments
     # from the harmonics of eq. (6)'s integrand: C_Mc = sigma a/4 F_c, C_Ls = sigma a/4 F_s
-    wf = grid.w_f
-
-    def mean(f):
-        return np.mean(_radial(f, wf), axis=0)
-
-    mean0 = mean(f0)
-    meanl = np.stack([mean(f) for f in fl], axis=1)  # (M, 3)
-    meanb = np.stack([mean(f1), mean(f2)], axis=1)  # (M, 2)
+    mean0 = Mean[0]
+    meanl = Mean[1:4].T  # (M, 3)
+    meanb = Mean[4:6].T  # (M, 2)
     kT, kM = 0.5 * SIGMA * A0, 0.25 * SIGMA * A0
     F0 = F_theta + np.einsum("mij,mj->mi", A, beta_base)
     FL = G + (A @ B)
@@ -465,7 +468,7 @@ def _blocked_pass(st, lam, beta, Bl, block, grid, final=True):
 
 
 def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER,
-                grid: RotorGrid = GRID, block: int = BET_BLOCK):
+                grid: RotorGrid = GRID, block: int | None = None):
     """Solve inflow (eqs. 3-5) and flapping (eq. 9) to convergence for every rotor.
 
     Per-rotor iteration: flapping from the current inflow (affine, exact), a blade
@@ -477,6 +480,7 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     blocks of ``block`` for the blade-element arrays, so the slow few of a large batch
     share their passes instead of paying the per-pass overhead once per chunk.
     """
+    block = BET_BLOCK if block is None else int(block)
     M = st["theta0"].shape[0]
     if M < 2:
         raise ValueError("solve_rotor needs at least two rotors (the layout note)")
@@ -502,8 +506,9 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         if padded:  # never a pass of one rotor (layout note): run it twice
             active = np.repeat(active, 2)
         # rows of the rotors still moving (all of them, as a plain slice, on the first passes)
-        rows = slice(None) if active.size == M else active
-        sub = st if active.size == M else {k: v[rows] for k, v in st.items()}
+        everyone = active.size == M and not padded
+        rows = slice(None) if everyone else active
+        sub = st if everyone else {k: v[rows] for k, v in st.items()}
         la = lam[rows]
         Bs = Bl[rows]
         beta = beta_base[rows] + np.einsum("mij,mj->mi", Bs, la)
