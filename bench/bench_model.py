@@ -10,7 +10,8 @@ The baseline is a plain Python loop calling the same plant one point at a time, 
 random subset (``--loop`` points) and scaled.  Both run in this process, on this
 machine; each figure is the best of a few repeats (the batch of 3, the loop of 2).
 A second line per set evaluates the same batch on ``--workers`` processes
-(``XV15Plant(workers=n)``), which gives the same numbers bit for bit.
+(``XV15Plant(workers=n)``), which gives the same numbers bit for bit; the last lines
+compare both with the model issue's targets (20,000 evaluations/s, 100x the loop).
 """
 from __future__ import annotations
 
@@ -88,9 +89,11 @@ def main(argv=None):
           f"inflow tol {P.INFLOW_TOL:g}, max {P.INFLOW_MAX_ITER} passes; {os.cpu_count()} CPU(s), "
           f"chunk {plant.chunk}")
     parallel = XV15Plant(workers=args.workers) if args.workers > 1 else None
+    summary = {}
     for label, X in (("cases", case_points(plant, args.n, rng)),
                      ("envelope", envelope_points(plant, args.n, rng))):
         fast, slow, okf = bench(plant, X, args.loop)
+        summary[(label, 1)] = (fast, fast / slow)
         print(f"{label:9s} batch of {X.shape[0]}, 1 process: {fast:10.0f} evals/s | per-point loop "
               f"({args.loop} pts, scaled): {slow:8.0f} evals/s | ratio {fast / slow:6.1f}x | "
               f"converged {100 * okf:.1f} %")
@@ -103,9 +106,19 @@ def main(argv=None):
                 best = min(best, time.perf_counter() - t0)
             same = np.array_equal(res.outputs, plant.evaluate_batch(X).outputs, equal_nan=True)
             par = X.shape[0] / best
+            summary[(label, args.workers)] = (par, par / slow)
             print(f"{label:9s} batch of {X.shape[0]}, {args.workers} processes: {par:7.0f} evals/s | "
                   f"ratio to the per-point loop {par / slow:6.1f}x | x{par / fast:.2f} over 1 process | "
                   f"bit-identical to 1 process: {same}")
+    # the targets of the model issue: >= 20,000 evaluations/s and >= 100x the loop
+    for n_proc in sorted({k[1] for k in summary}):
+        rows = [summary[k] for k in summary if k[1] == n_proc]
+        rate, ratio = min(r[0] for r in rows), min(r[1] for r in rows)
+        verdict = "met" if rate >= 20_000 and ratio >= 100 else "NOT met"
+        print(f"targets (>= 20,000 evals/s and >= 100x the per-point loop on both sets), "
+              f"{n_proc} process{'es' if n_proc > 1 else ''}: slowest {rate:.0f} evals/s, "
+              f"lowest ratio {ratio:.1f}x -> {verdict}")
+
 
 if __name__ == "__main__":
     main()

@@ -58,6 +58,21 @@ def test_hover_trim(hover):
     assert abs(hover.attitude["phi_rad"]) < 1e-12
 
 
+def test_hover_thrust_equals_weight_without_the_wing_in_the_wake(monkeypatch):
+    # the same trim with the rotor-wake/wing interaction switched off: nothing else
+    # carries weight at zero airspeed, so the total rotor thrust is the weight (0.5 %)
+    monkeypatch.setattr(P, "WAKE_WING_FRACTION", 0.0)
+    res = trim(0.0, 0.0)
+    assert res.converged and res.residual < 1e-6
+    b = rotor_thrust_breakdown(res.inputs[None])
+    W = P.MASS_KG * P.G_MPS2
+    assert abs(b["thrust_total_N"][0] - W) / W < 0.005
+    assert abs(b["airframe_force_N"][0, 2]) / W < 1e-3
+    assert 0.08 < b["CT_over_sigma"][0] < 0.15
+    lo, hi = P.DELTA_COL_RANGE_DEG
+    assert lo < res.controls["delta_col"] < hi
+
+
 def test_trim_json_fields(hover):
     d = hover.to_dict()
     for k in ("converged", "residual", "controls", "attitude", "state", "inputs", "message"):

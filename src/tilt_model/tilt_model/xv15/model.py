@@ -184,8 +184,8 @@ class XV15Plant(Plant):
         Variable("phi_dot", "rad/s"), Variable("theta_dot", "rad/s"), Variable("psi_dot", "rad/s"),
         Variable("u_dot", "m/s^2"), Variable("v_dot", "m/s^2"), Variable("w_dot", "m/s^2"),
     )
-    #: points per call of the core (bounds the memory of the per-rotor arrays, ~3 kB per
-    #: point; the blade-element arrays are blocked separately, rotor.BET_BLOCK)
+    #: points per call of the core (bounds its memory: about 5.7 kB per point, 93 MB for a
+    #: full chunk; the blade-element arrays are blocked separately, rotor.BET_BLOCK)
     chunk = 16384
     #: smallest batch worth sending to worker processes
     parallel_min = 2048
@@ -208,7 +208,7 @@ class XV15Plant(Plant):
         if self.workers > 1 and N >= self.parallel_min:
             from .parallel import evaluate_parallel
 
-            return evaluate_parallel(x, len(self.outputs), self.workers, self.chunk)
+            return evaluate_parallel(x, len(self.outputs), self.workers)
         if N <= self.chunk:
             return self._chunk_eval(x)
         res = [self._chunk_eval(x[i:i + self.chunk]) for i in range(0, N, self.chunk)]

@@ -56,7 +56,7 @@ def _work(names: tuple[str, str, str], n_rows: int, n_in: int, n_out: int, lo: i
             b.close()
 
 
-def evaluate_parallel(x: np.ndarray, n_out: int, workers: int, chunk: int):
+def evaluate_parallel(x: np.ndarray, n_out: int, workers: int):
     """``(y[N, n_out], ok[N])`` for validated inputs ``x[N, d]`` on ``workers`` processes."""
     n, d = x.shape
     per = -(-n // workers)
