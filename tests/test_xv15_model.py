@@ -232,3 +232,45 @@ def test_inflow_converges_tightly(plant):
     assert conv.mean() > 0.9
     assert np.all(it[conv] <= P.INFLOW_MAX_ITER)
     assert ok.sum() == (conv[:200] & conv[200:]).sum()
+
+
+def test_inflow_newton_jacobians_match_finite_differences(plant, monkeypatch):
+    # the Newton iteration of eq. (4) uses analytic derivatives: of the blade-element
+    # loads [C_T, C_Ls, C_Mc] with respect to the inflow (flapping included) and of the
+    # Pitt-Peters matrix with respect to lambda0; both against central differences
+    from tilt_model.xv15 import rotor
+
+    X = random_points(plant, 60, seed=8)
+    X[:30, 0:3] *= 0.1
+    captured = {}
+    real = rotor._blocked_pass
+
+    def spy(st_, lam, beta, Bl, block, grid, final=True):
+        if Bl is not None and "args" not in captured:
+            captured["args"] = (st_, lam.copy(), beta.copy(), Bl.copy())
+        return real(st_, lam, beta, Bl, block, grid, final)
+
+    monkeypatch.setattr(rotor, "_blocked_pass", spy)
+    plant.evaluate_batch(X)
+    monkeypatch.undo()
+    st, lam, beta, Bl = captured["args"]
+    beta_base = beta - np.einsum("mij,mj->mi", Bl, lam)
+
+    def loads(la):
+        out = rotor.blade_element_pass(st, la, beta_base + np.einsum("mij,mj->mi", Bl, la))
+        return np.stack([out["C_T"], out["C_Ls"], out["C_Mc"]], axis=1)
+
+    dC = rotor.blade_element_pass(st, lam, beta, Bl=Bl)["dC"]
+    h = 1e-7
+    for j in range(3):
+        e = np.zeros(3)
+        e[j] = h
+        fd = (loads(lam + e) - loads(lam - e)) / (2 * h)
+        scale = np.abs(fd).max(axis=1, keepdims=True) + 1e-12
+        assert np.max(np.abs(fd - dC[:, :, j]) / scale) < 1e-6
+    geo = rotor._wind_geometry(st["mu_x"], st["mu_y"])
+    L, dL = rotor._pitt_peters(geo, st["mu_z"], lam[:, 0], derivative=True)
+    fd = (rotor._pitt_peters(geo, st["mu_z"], lam[:, 0] + h)
+          - rotor._pitt_peters(geo, st["mu_z"], lam[:, 0] - h)) / (2 * h)
+    scale = np.abs(fd).max(axis=(0, 1)) + 1e-12
+    assert np.max(np.abs(fd - dL) / scale) < 1e-5

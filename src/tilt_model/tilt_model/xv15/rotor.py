@@ -255,10 +255,11 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
         # d beta_k / d lambda_j = Bl0j c + Bl1j s (=: db_j), its psi-derivative
         # Bl1j c - Bl0j s (=: ddb_j); with dA_j = inpl db_j - [j=0], dB_j = -ddb_j - e_j
         # (e = 0, c, s) and d theta_j = -KP db_j the load derivatives are
-        #   dC_T,j  = k sum_psi cosb (G0 dA_j + G1 dB_j + H0 dth_j)
+        #   dC_T,j  = k sum_psi [cosb (G0 dA_j + G1 dB_j + H0 dth_j) - sinb fp_w db_j]
         #   dC_Ls,j = k sum_psi s m_j,  dC_Mc,j = k sum_psi c m_j,  m_j = G1 dA_j + G2 dB_j + H1 dth_j
         # which, expanded in Bl, need only the azimuthal moments below (one matmul)
-        P0 = cosb * (G0 * inpl - KP * H0)
+        sinb = np.sin(beta_k)
+        P0 = cosb * (G0 * inpl - KP * H0) - fp_w * sinb  # last term: d cos(beta_k) / d beta_k
         Q0 = cosb * G1
         P1 = G1 * inpl - KP * H1
         Xs = np.stack([P0, Q0, P1, G2, G1, cosb * G0])  # (6, K, M)
@@ -292,7 +293,8 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
         ft *= U  # eq. (2): dF_t
         FTW = np.matmul(grid.WT[:2], ft)
         ft_w = FTW[:, 0]
-        sinb = np.sin(beta_k)
+        if Bl is None:
+            sinb = np.sin(beta_k)
         out["C_H"] = k * np.sum(ft_w * s - fp_w * sinb * c, axis=0)  # eq. (1) H (aft +)
         out["C_S"] = k * np.sum(-ft_w * c - fp_w * sinb * s, axis=0)  # eq. (1) S (right +)
         out["C_Q"] = k * np.sum(FTW[:, 1] * cosb, axis=0)  # eq. (1) Q
