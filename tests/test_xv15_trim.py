@@ -147,17 +147,18 @@ def test_cli_trim_json(capsys):
     assert d["converged"] and d["residual"] < 1e-6
 
 
-@pytest.mark.parametrize("argv", [
-    ["trim", "--nacelle-deg", "95", "--airspeed-mps", "60"],
-    ["trim", "--nacelle-deg", "30"],
-    ["field", "--x", "nonsense"],
-    ["field", "--output", "z_dot"],
+@pytest.mark.parametrize("argv, words", [
+    (["trim", "--nacelle-deg", "95", "--airspeed-mps", "60"], "--nacelle-deg must be within 0..90"),
+    (["trim", "--nacelle-deg", "30"], "needs --airspeed-mps"),
+    (["trim", "--airspeed-mps", "60"], "needs --nacelle-deg"),
+    (["field", "--x", "nonsense"], "nonsense"),
+    (["field", "--output", "z_dot"], "z_dot"),
 ])
-def test_cli_bad_arguments_exit_2(argv, capsys):
+def test_cli_bad_arguments_exit_2(argv, words, capsys):
     from tilt_model.cli import main
     assert main(argv) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) >= 1 and "error" in err[-1]
+    assert len(err) >= 1 and "error" in err[-1] and words in err[-1]
 
 
 def test_cli_field_writes_csv_and_png(tmp_path, capsys):

@@ -61,8 +61,11 @@ def cmd_trim(args) -> int:
     if args.corridor:
         return cmd_corridor(args)
     try:
-        if args.nacelle_deg is None or args.airspeed_mps is None:
-            raise CliError("trim needs --nacelle-deg and --airspeed-mps (or --corridor)")
+        missing = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg),
+                                         ("airspeed-mps", args.airspeed_mps)) if v is None]
+        if missing:
+            raise CliError(f"trim needs {' and '.join(missing)} (e.g. --nacelle-deg 30 "
+                           "--airspeed-mps 60; hover: 0 and 0), or --corridor")
         _check_trim_args(args.nacelle_deg, args.airspeed_mps)
         print(f"trimming: level flight {args.airspeed_mps:g} m/s, nacelle {args.nacelle_deg:g} deg",
               file=sys.stderr)
