@@ -88,9 +88,10 @@ def test_a_points_answer_does_not_depend_on_its_batch(plant, monkeypatch):
     shuffled = plant.evaluate_batch(X[perm])
     np.testing.assert_array_equal(shuffled.outputs, ref.outputs[perm])
     np.testing.assert_array_equal(shuffled.ok, ref.ok[perm])
-    monkeypatch.setattr(rotor, "BET_BLOCK", 37)  # many blocks of 36-37 rotors
-    blocked = plant.evaluate_batch(X[5:203])
-    np.testing.assert_array_equal(blocked.outputs, ref.outputs[5:203])
+    for block in (37, 3):  # many blocks of 36-37 rotors; the smallest allowed, of 2-3
+        monkeypatch.setattr(rotor, "BET_BLOCK", block)
+        blocked = plant.evaluate_batch(X[5:203])
+        np.testing.assert_array_equal(blocked.outputs, ref.outputs[5:203])
     monkeypatch.undo()
     for i in (0, 7, 150, 239):
         np.testing.assert_array_equal(plant.evaluate_batch(X[i:i + 1]).outputs[0], ref.outputs[i])
@@ -245,10 +246,10 @@ def test_inflow_newton_jacobians_match_finite_differences(plant, monkeypatch):
     captured = {}
     real = rotor._blocked_pass
 
-    def spy(st_, lam, beta, Bl, block, grid, final=True):
+    def spy(st_, lam, beta, Bl, *args, **kwargs):
         if Bl is not None and "args" not in captured:
             captured["args"] = (st_, lam.copy(), beta.copy(), Bl.copy())
-        return real(st_, lam, beta, Bl, block, grid, final)
+        return real(st_, lam, beta, Bl, *args, **kwargs)
 
     monkeypatch.setattr(rotor, "_blocked_pass", spy)
     plant.evaluate_batch(X)

@@ -98,7 +98,8 @@ BETA0 = P.PRECONE_RAD  # gimbal: coning fixed at the precone (row 1 of Pi is the
 # rotor.  A rotor's numbers therefore do not depend on which or how many rotors share its
 # batch (tested bit for bit), with one exception: numpy takes another code path for a
 # batch of ONE rotor (a matrix-vector product, a contiguous sum), so no function here
-# ever runs on fewer than two rotors (solve_rotor pads a lone rotor to two).
+# ever runs on fewer than two rotors (solve_rotor and _blocked_pass pad a lone rotor
+# to two).
 
 
 def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c, theta1s,
@@ -108,10 +109,11 @@ def flapping_coefficients(mu_x, mu_y, mu_z, p_bar, q_bar, r_bar, theta0, theta1c
     With linear aerodynamics (eq. 6 as printed) the right-hand side Sigma is affine in
     beta_MBC and in [lambda0, lambda1c, lambda1s]; the radial integral is done with 3
     Gauss points over [r0, r1] (exact for the polynomial integrand) and the azimuthal
-    harmonic balance over the K stations (exact up to harmonic K-1).  Returns
-    (beta_base (M,2), B (M,2,3)) with [beta1c, beta1s] = beta_base + B @ lambda, and the
-    same linear-aerodynamics [C_T, C_Ls, C_Mc] = c0 + Cl @ lambda (flapping included),
-    which gives the inflow iteration its starting point.
+    harmonic balance over the K_f = 6 stations of the grid (exact: the integrand holds
+    harmonics up to 4).  Returns (beta_base (M,2), B (M,2,3), c0 (M,3), Cl (M,3,3)) with
+    [beta1c, beta1s] = beta_base + B @ lambda, and the same linear-aerodynamics
+    [C_T, C_Ls, C_Mc] = c0 + Cl @ lambda (flapping included), which gives the inflow
+    iteration its starting point.
     """
     c = grid.cos_f[:, None, None]  # (K_f, 1, 1)
     s = grid.sin_f[:, None, None]
@@ -230,7 +232,8 @@ def blade_element_pass(st, lam, beta, final: bool = False, grid: RotorGrid = GRI
         "C_Mc": k * np.sum(fp_wr * c, axis=0),  # lift moment, cos psi side
     }
     if Bl is not None:
-        # h = d fp / d alpha, g = d fp / d u_P (with theta held), in the buffers x, y4, t1, t2
+        # h = d fp / d alpha, g = d fp / d u_P (with theta held), in the buffers t2 and x
+        # (t1 scratch; y4 still holds 1 + (x/x_s)^4)
         h, g = t2, x
         # d cl / d x = (1 - 3 (x/x_s)^4) / (1 + (x/x_s)^4)^2 = (4 - 3 y4) / y4^2
         np.multiply(y4, -3.0 * A0, out=t1)
@@ -399,9 +402,13 @@ def _solve3(J, R):
         return np.stack([x0, x1, x2]) / det
 
 
-def _newton_inflow(st, lam, C0, dC, lam_ref, n_iter):
+def _newton_inflow(st, lam, C0, dC, lam_ref, n_iter, keep_going: bool = False):
     """n_iter Newton iterations of lambda = L_nl(lambda0) (C0 + dC (lambda - lam_ref)),
-    all (M, 3) / (M, 3, 3) in and out; the Jacobian holds the exact d L_nl / d lambda0."""
+    all (M, 3) / (M, 3, 3) in and out; the Jacobian holds the exact d L_nl / d lambda0.
+
+    A rotor whose Newton step is not finite (a singular Jacobian) comes back NaN, so it is
+    never taken as converged; with ``keep_going`` (the starting guess) it keeps its last
+    value instead."""
     geo = _wind_geometry(st["mu_x"], st["mu_y"])
     mz = st["mu_z"]
     x = np.ascontiguousarray(lam.T)  # (3, M)
@@ -421,7 +428,9 @@ def _newton_inflow(st, lam, C0, dC, lam_ref, n_iter):
         J[2, 2] += 1.0
         J[:, 0] -= _matvec(dL, Cx)
         dx = _solve3(J, R)
-        x = x - np.clip(np.where(np.isfinite(dx), dx, 0.0), -0.05, 0.05)
+        if keep_going:
+            dx = np.where(np.isfinite(dx), dx, 0.0)
+        x = x - np.clip(dx, -0.05, 0.05)
     return np.ascontiguousarray(x.T)
 
 
@@ -444,19 +453,46 @@ def _initial_lambda0(st):
 
 #: rotors per blade-element block: keeps the (block, K, radial) temporaries cache-sized
 BET_BLOCK = 1024
-#: passes with the exact load derivative; inner Newton iterations of eq. (4) for the
-#: linear-aerodynamics start and on the first pass (one on each later pass)
+#: passes with the exact load derivative: the first for every rotor, the next N_EXACT - 1
+#: for the rotors whose last inflow step exceeded JACOBIAN_REFRESH_STEP (the others'
+#: derivative is still good enough for the chord step to converge as fast); inner Newton
+#: iterations of eq. (4) for the linear-aerodynamics start and on the first pass (one on
+#: each later pass)
 N_EXACT = 2
+JACOBIAN_REFRESH_STEP = 3e-3
 N_INIT = 2
 N_FIRST = 2
 
 
-def _blocked_pass(st, lam, beta, Bl, block, grid, final=True):
-    """blade_element_pass over ``block``-sized slices of the rotors, outputs concatenated.
+def _blocked_pass(st, lam, beta, Bl, block, grid, final=True, fresh=None):
+    """blade_element_pass over ``block``-sized slices of the rotors, outputs concatenated;
+    with ``fresh`` (bool per rotor) only those rotors get the load derivative ``dC`` (the
+    others' rows of it are NaN).
 
     Every rotor's numbers are computed by exactly the same operations whatever its block
-    or position in it, so the result is bit-identical however a batch is split."""
+    or position in it, so the result is bit-identical however a batch is split; a block
+    of one rotor is padded to two (layout note)."""
     M = lam.shape[0]
+    if Bl is not None and fresh is not None and not fresh.all():
+        if not fresh.any():
+            return _blocked_pass(st, lam, beta, None, block, grid, final)
+        parts = []
+        for idx, B in ((np.flatnonzero(fresh), Bl), (np.flatnonzero(~fresh), None)):
+            parts.append((idx, _blocked_pass({k: v[idx] for k, v in st.items()}, lam[idx], beta[idx],
+                                             None if B is None else B[idx], block, grid, final)))
+        out = {k: np.empty(M) for k in parts[1][1]}
+        for idx, part in parts:
+            for k in out:
+                out[k][idx] = part[k]
+        out["dC"] = np.full((M, 3, 3), np.nan)
+        out["dC"][parts[0][0]] = parts[0][1]["dC"]
+        return out
+    if M == 1:
+        two = _blocked_pass({k: np.repeat(v, 2) for k, v in st.items()}, np.repeat(lam, 2, axis=0),
+                            np.repeat(beta, 2, axis=0), None if Bl is None else np.repeat(Bl, 2, axis=0),
+                            block, grid, final)
+        return {k: v[:1] for k, v in two.items()}
+    block = max(3, int(block))  # blocks of at least 3 split into parts of at least 2
     if M <= block:
         return blade_element_pass(st, lam, beta, final, grid, Bl=Bl)
     n_blocks = -(-M // block)
@@ -493,13 +529,14 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     # linear-aerodynamics loads (affine in lambda), a few O(M) Newton iterations
     lam = np.zeros((M, 3))
     lam[:, 0] = _initial_lambda0(st)
-    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), N_INIT)
+    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), N_INIT, keep_going=True)
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
     lam_out = np.full((M, 3), np.nan)
     beta_out = np.full((M, 2), np.nan)
     dC_store = np.zeros((M, 3, 3))
+    last_step = np.full(M, np.inf)
     active = np.arange(M)
     for it in range(max_iter):
         if active.size == 0:
@@ -514,21 +551,31 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         la = lam[rows]
         Bs = Bl[rows]
         beta = beta_base[rows] + np.einsum("mij,mj->mi", Bs, la)
-        # exact derivative on the first N_EXACT passes; later passes (which only confirm
-        # the quadratic convergence) reuse it: the chord step differs by O(|dJ| |R|) ~ 1e-13
-        fresh = it < N_EXACT
+        # the exact load derivative on the first pass, and on the next N_EXACT - 1 passes
+        # for the rotors whose last step was larger than JACOBIAN_REFRESH_STEP; the others
+        # go on with the derivative they have (a chord step: converging as fast for those)
+        if it == 0:
+            fresh = None
+        elif it < N_EXACT:
+            fresh = last_step[rows] > JACOBIAN_REFRESH_STEP
+        else:
+            fresh = np.zeros(active.size, dtype=bool)
         # the first pass is never taken as the last (it starts from the linear-aero guess),
         # so it skips the in-plane and torque loads, which are only kept from the last pass
         final = it > 0
-        bet = _blocked_pass(sub, la, beta, Bs if fresh else None, block, grid, final)
+        any_fresh = fresh is None or fresh.any()
+        bet = _blocked_pass(sub, la, beta, Bs if any_fresh else None, block, grid, final, fresh)
         for k in out:
             if k in bet:
                 out[k][rows] = bet[k]
         lam_out[rows] = la
         beta_out[rows] = beta
         Ck = np.stack([bet["C_T"], bet["C_Ls"], bet["C_Mc"]], axis=1)
-        if fresh:
+        if fresh is None:
             dC_store[rows] = bet["dC"]
+        elif any_fresh:
+            rows_fresh = (np.arange(M) if everyone else active)[fresh]
+            dC_store[rows_fresh] = bet["dC"][fresh]
         # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
         # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
         # lambda0 (V_T, V, wake angle) kept in the inner Newton iterations (O(M) each)
@@ -537,6 +584,7 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         change = np.max(np.abs(step), axis=1)
         finite = np.isfinite(change) & (np.abs(x[:, 0]) < 1.0) & np.isfinite(bet["C_T"])
         lam[rows] = np.where(finite[:, None], x, la)
+        last_step[rows] = change
         iters[rows] = it + 1
         done = finite & (change < tol) & final
         converged[active[done]] = True
