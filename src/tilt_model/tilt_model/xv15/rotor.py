@@ -554,16 +554,11 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         # the exact load derivative on the first pass, and on the next N_EXACT - 1 passes
         # for the rotors whose last step was larger than JACOBIAN_REFRESH_STEP; the others
         # go on with the derivative they have (a chord step: converging as fast for those)
-        if it == 0:
-            fresh = None
-        elif it < N_EXACT:
-            fresh = last_step[rows] > JACOBIAN_REFRESH_STEP
-        else:
-            fresh = np.zeros(active.size, dtype=bool)
+        fresh = (last_step[rows] > JACOBIAN_REFRESH_STEP) if it < N_EXACT else np.zeros(active.size, bool)
+        any_fresh = fresh.any()  # (last_step starts at inf: everyone on the first pass)
         # the first pass is never taken as the last (it starts from the linear-aero guess),
         # so it skips the in-plane and torque loads, which are only kept from the last pass
         final = it > 0
-        any_fresh = fresh is None or fresh.any()
         bet = _blocked_pass(sub, la, beta, Bs if any_fresh else None, block, grid, final, fresh)
         for k in out:
             if k in bet:
@@ -571,11 +566,8 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         lam_out[rows] = la
         beta_out[rows] = beta
         Ck = np.stack([bet["C_T"], bet["C_Ls"], bet["C_Mc"]], axis=1)
-        if fresh is None:
-            dC_store[rows] = bet["dC"]
-        elif any_fresh:
-            rows_fresh = (np.arange(M) if everyone else active)[fresh]
-            dC_store[rows_fresh] = bet["dC"][fresh]
+        if any_fresh:
+            dC_store[active[fresh]] = bet["dC"][fresh]
         # Newton step of the blade-element pass: solve lambda = L_nl(lambda0) C(lambda) with
         # C linearised about this pass (exact derivative dC), the nonlinearity of L_nl in
         # lambda0 (V_T, V, wake angle) kept in the inner Newton iterations (O(M) each)
