@@ -10,6 +10,7 @@ from tilt_model.plant import PlantError, PlantEvaluationError
 from tilt_model.xv15 import XV15Plant, evaluate_full, rotor_thrust_breakdown
 from tilt_model.xv15 import eom
 from tilt_model.xv15 import params as P
+from plant_fd import central_difference
 
 INPUTS = ["p", "q", "r", "phi", "theta", "psi", "u", "v", "w", "delta_col", "delta_dcol",
           "delta_lat", "delta_lon", "delta_dlon", "delta_ail", "delta_ele", "delta_rud", "delta_IS"]
@@ -142,39 +143,33 @@ def test_mirror_lateral_inputs_mirror_lateral_outputs(plant):
 
 
 # --- control signs (documented in docs/xv15-model.md) ---------------------------------
-def _response(plant, base, name, step):
-    x1, x0 = base.copy(), base.copy()
-    x1[IDX[name]] += step
-    x0[IDX[name]] -= step
-    y1, y0 = plant.evaluate(np.vstack([x1, x0]))
-    return (y1 - y0) / (2 * step)
 
 
 def test_helicopter_mode_control_signs(plant):
     base = point(delta_col=14.7)
-    d = _response(plant, base, "delta_lon", 1.0)  # discs forward: nose down, accelerate
+    d = central_difference(plant, base, "delta_lon", 1.0)  # discs forward: nose down, accelerate
     assert d[OUTPUTS.index("q_dot")] < 0 and d[OUTPUTS.index("u_dot")] > 0
-    d = _response(plant, base, "delta_lat", 1.0)  # discs right: side force right
+    d = central_difference(plant, base, "delta_lat", 1.0)  # discs right: side force right
     assert d[OUTPUTS.index("v_dot")] > 0
-    d = _response(plant, base, "delta_dcol", 1.0)  # left rotor up: roll right
+    d = central_difference(plant, base, "delta_dcol", 1.0)  # left rotor up: roll right
     assert d[OUTPUTS.index("p_dot")] > 0
-    d = _response(plant, base, "delta_dlon", 1.0)  # left disc forward, right aft: nose right
+    d = central_difference(plant, base, "delta_dlon", 1.0)  # left disc forward, right aft: nose right
     assert d[OUTPUTS.index("r_dot")] > 0
-    d = _response(plant, base, "delta_col", 1.0)  # more collective: climb (w up)
+    d = central_difference(plant, base, "delta_col", 1.0)  # more collective: climb (w up)
     assert d[OUTPUTS.index("w_dot")] < 0
 
 
 def test_airplane_mode_surface_signs(plant):
     base = point(delta_IS=90.0, u=110.0, w=3.0, delta_col=40.0, theta=0.03)
-    d = _response(plant, base, "delta_ele", 1.0)  # trailing edge down: nose down
+    d = central_difference(plant, base, "delta_ele", 1.0)  # trailing edge down: nose down
     assert d[OUTPUTS.index("q_dot")] < 0
-    d = _response(plant, base, "delta_ail", 1.0)
+    d = central_difference(plant, base, "delta_ail", 1.0)
     assert d[OUTPUTS.index("p_dot")] > 0
-    d = _response(plant, base, "delta_rud", 1.0)
+    d = central_difference(plant, base, "delta_rud", 1.0)
     assert d[OUTPUTS.index("r_dot")] > 0
-    d = _response(plant, base, "v", 1.0)  # weathercock stability
+    d = central_difference(plant, base, "v", 1.0)  # weathercock stability
     assert d[OUTPUTS.index("r_dot")] > 0
-    d = _response(plant, base, "p", 0.05)  # roll damping
+    d = central_difference(plant, base, "p", 0.05)  # roll damping
     assert d[OUTPUTS.index("p_dot")] < 0
 
 

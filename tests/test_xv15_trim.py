@@ -8,6 +8,7 @@ import pytest
 
 from tilt_model.xv15 import XV15Plant, rotor_thrust_breakdown, trim, trim_sweep
 from tilt_model.xv15 import params as P
+from plant_fd import central_difference
 
 IDX = {n: i for i, n in enumerate(XV15Plant().input_names)}
 OUT = {n: i for i, n in enumerate(XV15Plant().output_names)}
@@ -99,17 +100,11 @@ def test_no_trim_is_reported_clearly():
     assert "no trim" in r.message and r.residual > 1e-6
 
 
-def _fd(plant, x, name, h):
-    xp, xm = x.copy(), x.copy()
-    xp[IDX[name]] += h
-    xm[IDX[name]] -= h
-    yp, ym = plant.evaluate(np.vstack([xp, xm]))
-    return (yp - ym) / (2 * h)
 
 
 def _derivative(plant, x, name, h, out="q_dot"):
-    d1 = _fd(plant, x, name, h)[OUT[out]]
-    d2 = _fd(plant, x, name, h / 2)[OUT[out]]
+    d1 = central_difference(plant, x, name, h)[OUT[out]]
+    d2 = central_difference(plant, x, name, h / 2)[OUT[out]]
     # well-defined finite difference: h and h/2 agree
     assert d2 == pytest.approx(d1, rel=2e-3, abs=1e-7), (name, d1, d2)
     return d2
