@@ -143,8 +143,6 @@ def test_mirror_lateral_inputs_mirror_lateral_outputs(plant):
 
 
 # --- control signs (documented in docs/xv15-model.md) ---------------------------------
-
-
 def test_helicopter_mode_control_signs(plant):
     base = point(delta_col=14.7)
     d = central_difference(plant, base, "delta_lon", 1.0)  # discs forward: nose down, accelerate

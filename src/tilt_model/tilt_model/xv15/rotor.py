@@ -45,7 +45,6 @@ class RotorGrid:
 
         self.r, self.w = gauss(n_radial)
         self.wr = self.w * self.r
-        self.W = np.stack([self.w, self.wr, self.wr * self.r], axis=1)  # (J, 3)
         self.r_f, self.w_f = gauss(n_radial_flap)
         # the linear-aerodynamics flap integrand of eq. (6) holds harmonics up to 4 in psi,
         # so 6 azimuth stations integrate it exactly (discrete orthogonality below K)
@@ -58,9 +57,9 @@ class RotorGrid:
         # and the radial weights as a (3, J) matrix for the integrals over r
         self.c_col, self.s_col = self.cos[:, None], self.sin[:, None]
         self.r_col, self.twist_col = self.r[:, None], self.twist[:, None]
-        self.WT = np.ascontiguousarray(self.W.T)
+        self.WT = np.stack([self.w, self.wr, self.wr * self.r])  # (3, J): weights w, w r, w r^2
         # flap integrals: radial weights [w r, w] (2, J_f), azimuthal first harmonics
-        # (2/K_f)[cos, sin] (2, K_f) 
+        # (2/K_f)[cos, sin] (2, K_f)
         self.W_f = np.stack([self.w_f * self.r_f, self.w_f])
         self.HK_f = np.stack([self.cos_f, self.sin_f]) * (2.0 / self.K_f)
         self.WK = np.stack([self.cos, self.sin, self.cos * self.sin, self.sin**2, self.cos**2])
@@ -317,9 +316,17 @@ def _wind_geometry(mx, my):
 
 
 def _pitt_peters(geo, mz, lam0, derivative: bool = False):
-    """Eqs. (4)-(5) in the rotor-last layout: L (3, 3, M) and, with ``derivative``, its
-    exact derivative with respect to lambda0 (3, 3, M) (lambda0 enters through V_T, V and
-    the wake angle).  ``geo`` from _wind_geometry.  See pitt_peters_matrix."""
+    """Eqs. (4)-(5): the quasi-steady Pitt-Peters map [C_T, C_Ls, C_Mc] -> [lambda0,
+    lambda1c, lambda1s] in hub axes, L (3, 3, M), at the uniform induced inflow ``lam0``,
+    and with ``derivative`` its exact derivative with respect to lambda0 (3, 3, M)
+    (lambda0 enters through V_T, V and the wake angle).  ``geo`` from _wind_geometry.
+
+    The moment harmonics are rotated into the hub-wind frame (wake skew along the
+    in-plane wind), L_nl applied with the mass-flow parameters V_T (column of C_T) and V
+    (moment columns), and the result rotated back.  L_nl is used in the symmetric form of
+    Peters & HaQuang (1988) with the moments written as first-harmonic lift moments
+    (lift on the downstream side -> more inflow there), see docs/xv15-model.md.
+    """
     mu2, cz, sz, szcz, cz2, sz2 = geo
     lam_t = lam0 - mz  # resultant inflow lambda_m - mu_z (down through the disc)
     VT_raw = np.sqrt(mu2 + lam_t * lam_t)
@@ -366,20 +373,6 @@ def _pitt_peters(geo, mz, lam0, derivative: bool = False):
     dk4 = (_K15PI64 * dtau - k4 * dVT) / VT
     dk5 = dsa * k3 + sa * dk3
     return L, assemble(dk1, dk2, dk3, dk4, dk5)
-
-
-def pitt_peters_matrix(st, lam0):
-    """Eqs. (4)-(5): the quasi-steady Pitt-Peters map [C_T, C_Ls, C_Mc] -> [lambda0,
-    lambda1c, lambda1s] in hub axes, (M, 3, 3), at the uniform induced inflow ``lam0``.
-
-    The moment harmonics are rotated into the hub-wind frame (wake skew along the
-    in-plane wind), L_nl applied with the mass-flow parameters V_T (column of C_T) and V
-    (moment columns), and the result rotated back.  L_nl is used in the symmetric form of
-    Peters & HaQuang (1988) with the moments written as first-harmonic lift moments
-    (lift on the downstream side -> more inflow there), see docs/xv15-model.md.
-    """
-    geo = _wind_geometry(st["mu_x"], st["mu_y"])
-    return np.moveaxis(_pitt_peters(geo, st["mu_z"], lam0), -1, 0)
 
 
 def _matvec(A, x):
