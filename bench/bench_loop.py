@@ -88,7 +88,8 @@ def _wait_file(path: Path, procs, timeout: float) -> dict:
 def run_layout(layout: str, args, net: Path, tmp: Path, sc) -> dict:
     from tilt_optimizer.app.procs import Processes
 
-    ns = f"/bl_{layout}"
+    tmp.mkdir(parents=True, exist_ok=True)
+    ns = f"/bl_{layout}_{tmp.name}"
     sim_rep, ctl_rep = tmp / f"{layout}_sim.json", tmp / f"{layout}_ctl.json"
     timeout = args.seconds * 3 + 120
     if layout == "one":
@@ -112,11 +113,12 @@ def run_layout(layout: str, args, net: Path, tmp: Path, sc) -> dict:
 
 
 def run_one_process(args, net, tmp, sc, ns, sim_rep, ctl_rep, timeout) -> dict:
-    """The three nodes in this process on one SingleThreadedExecutor."""
+    """The three nodes in this process on one executor (TILT_ROS_EXECUTOR's)."""
     import rclpy
     from rclpy.context import Context
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
+
+    from tilt_msgs_py.ros_setup import make_executor
 
     from tilt_model.sim_node import SimNode
     from tilt_surrogate.ndi_controller import NDIControllerNode
@@ -133,7 +135,7 @@ def run_one_process(args, net, tmp, sc, ns, sim_rep, ctl_rep, timeout) -> dict:
                                    parameter_overrides=P({"network_file": str(net)})))
         nodes.append(NDIControllerNode(namespace=ns, context=ctx, parameter_overrides=P(cp)))
         nodes.append(SimNode(namespace=ns, context=ctx, parameter_overrides=P(_sim_params(args, sim_rep, sc))))
-        ex = SingleThreadedExecutor(context=ctx)
+        ex = make_executor(context=ctx)
         for n in nodes:
             ex.add_node(n)
         end = time.monotonic() + timeout
@@ -158,24 +160,22 @@ def _summary(layout, s, c) -> dict:
 def table(res) -> str:
     L = [f"machine: {res['machine']}", f"rate {res['rate_hz']:g} Hz, {res['seconds']:g} s of the conversion scenario, "
          f"QoS keep-last 1 {res['reliability']}, command delay {res['command_delay_steps']} step(s)", "",
-         "| layout | steps | deadline misses | miss % | surrogate call median | p99 | sim step median | RMS p / q / r |",
-         "|---|---|---|---|---|---|---|---|"]
+         "| layout | executor | steps | deadline misses | miss % | surrogate call median | p99 | sim step median | RMS p / q / r |",
+         "|---|---|---|---|---|---|---|---|---|"]
     names = {"three": "sim, controller, surrogate: 3 processes", "one": "the same 3 nodes in 1 process (1 executor)",
              "embedded": "sim | controller + surrogate (1 executor)", "inprocess": "sim | controller, inverse in-process"}
     for r in res["layouts"]:
         if "error" in r:
-            L.append(f"| {names[r['layout']]} | failed: {r['error']} | | | | | | |")
+            L.append(f"| {names[r['layout']]} | {r['executor']} | failed: {r['error']} | | | | | | |")
             continue
         c = r["surrogate_call_ms"]
         e = r["rms_tracking_error"]
-        L.append(f"| {names[r['layout']]} | {r['steps']} | {r['deadline_misses']} | {100 * r['miss_fraction']:.2f} % | "
+        L.append(f"| {names[r['layout']]} | {r['executor']} | {r['steps']} | {r['deadline_misses']} | {100 * r['miss_fraction']:.2f} % | "
                  f"{c['median']:.3f} ms | {c['p99']:.3f} ms | {r['sim_step_ms']['median']:.2f} ms | "
                  f"{e['p']:.4f} / {e['q']:.4f} / {e['r']:.4f} |")
-    three = [r for r in res["layouts"] if r["layout"] == "three" and "error" not in r]
-    if three:
-        t = three[0]
+    for t in [r for r in res["layouts"] if r["layout"] == "three" and "error" not in r]:
         L.append("")
-        L.append(f"targets (3 processes): misses < {100 * TARGET_MISS_FRACTION:g} % -- {100 * t['miss_fraction']:.2f} % "
+        L.append(f"targets (3 processes, {t['executor']}): misses < {100 * TARGET_MISS_FRACTION:g} % -- {100 * t['miss_fraction']:.2f} % "
                  f"{'MET' if t['miss_fraction'] < TARGET_MISS_FRACTION else 'NOT MET'}; surrogate call p99 <= "
                  f"{TARGET_CALL_P99_MS:g} ms -- {t['surrogate_call_ms']['p99']:.3f} ms "
                  f"{'MET' if t['surrogate_call_ms']['p99'] <= TARGET_CALL_P99_MS else 'NOT MET'}")
@@ -193,8 +193,16 @@ def main(argv=None) -> int:
                          "0 needs sim + controller + transport within one period")
     ap.add_argument("--network", type=Path, default=None, help="loop network file (default: train one here)")
     ap.add_argument("--domain", type=int, default=87, help="ROS_DOMAIN_ID")
+    ap.add_argument("--executors", default="events,single",
+                    help="comma-separated rclpy executors of the nodes, each layout flown with each: events "
+                         "(rclpy.experimental.EventsExecutor, the loop's default) and single (SingleThreadedExecutor)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
+    from tilt_msgs_py.ros_setup import EXECUTORS
+
+    executors = [x.strip() for x in args.executors.split(",") if x.strip()]
+    if not executors or any(x not in EXECUTORS for x in executors):
+        ap.error(f"--executors: a comma-separated list of {', '.join(EXECUTORS)}")
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ["ROS_DOMAIN_ID"] = str(args.domain)
     os.environ.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
@@ -219,11 +227,15 @@ def main(argv=None) -> int:
            "rate_hz": args.rate, "seconds": args.seconds, "reliability": args.reliability,
            "command_delay_steps": args.delay, "layouts": []}
     for layout in [x.strip() for x in args.layouts.split(",") if x.strip()]:
-        print(f"layout {layout} ...", file=sys.stderr)
-        try:
-            res["layouts"].append(run_layout(layout, args, net, tmp, sc))
-        except (RuntimeError, TimeoutError, OSError, ValueError) as exc:  # report it, go on
-            res["layouts"].append({"layout": layout, "error": f"{type(exc).__name__}: {exc}"})
+        for executor in executors:
+            print(f"layout {layout}, executor {executor} ...", file=sys.stderr)
+            os.environ["TILT_ROS_EXECUTOR"] = executor  # the node processes' (ros_setup.make_executor)
+            try:
+                row = run_layout(layout, args, net, tmp / executor, sc)
+            except (RuntimeError, TimeoutError, OSError, ValueError) as exc:  # report it, go on
+                row = {"layout": layout, "error": f"{type(exc).__name__}: {exc}"}
+            row["executor"] = executor
+            res["layouts"].append(row)
     print(json.dumps(res, indent=1) if args.json else table(res))
     return 0
 

@@ -71,33 +71,40 @@ def _measure(args):
     xv_total_s = float(np.median([a for a, _ in xv]))
     xv_opt_s = float(np.median([b for _, b in xv]))
 
+    # the rates: 50 generations of 20 particles for the suite, 10 of them (200 fit +
+    # predict) for the baseline, interleaved ``--repeats`` times; the ratio is the median of
+    # the repeats' ratios (a short window on a shared machine is noisy)
     rng = np.random.default_rng(0)
-    gens = 20
+    gens = 50
     particles = [prob.random_patterns(20, rng) for _ in range(gens)]
-    t0 = time.perf_counter()
-    for X in particles:
-        prob.fitness(X)
-    ours = gens * 20 / (time.perf_counter() - t0)
-
     eps = 1.0 / spread_to_width(prob.network.spread) / np.sqrt(2.0)  # exp(-(eps r)^2) = eq. (16)
     Zgrid = (prob.grid - prob.lower) / prob.span
-    t0 = time.perf_counter()
-    n_base = 0
-    for X in particles[:5]:
-        pats = prob.patterns(X)  # the baseline at the rule width (the particles carry 0 = rule)
-        Y = prob.plant.evaluate(pats.reshape(-1, 2)).reshape(20, -1, 1)
-        for p in range(20):
-            Z = (pats[p] - prob.lower) / prob.span
-            interp = RBFInterpolator(Z, Y[p], kernel="gaussian", epsilon=eps, degree=0)
-            pred = interp(Zgrid)
-            np.mean((pred - prob.grid_truth) ** 2)
-            n_base += 1
-    base = n_base / (time.perf_counter() - t0)
+    rates = []
+    for _ in range(max(1, args.repeats)):
+        t0 = time.perf_counter()
+        for X in particles:
+            prob.fitness(X)
+        ours = gens * 20 / (time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        n_base = 0
+        for X in particles[:10]:
+            pats = prob.patterns(X)  # the baseline at the rule width (the particles carry 0 = rule)
+            Y = prob.plant.evaluate(pats.reshape(-1, 2)).reshape(20, -1, 1)
+            for p in range(20):
+                Z = (pats[p] - prob.lower) / prob.span
+                interp = RBFInterpolator(Z, Y[p], kernel="gaussian", epsilon=eps, degree=0)
+                pred = interp(Zgrid)
+                np.mean((pred - prob.grid_truth) ** 2)
+                n_base += 1
+        base = n_base / (time.perf_counter() - t0)
+        rates.append((ours, base, ours / base))
+    ours, base, ratio = (float(np.median([r[i] for r in rates])) for i in range(3))
 
     out = {"width": args.width, "blas_threads": args.blas_threads, "full_peaks20_run_s": full_run_s, "full_run_target_s": 2.0,
            "final_mse_last_run": float(final.mse), "final_spread_last_run": final.spread,
            "xv15_early_full_run_s": xv_total_s, "xv15_early_optimizer_s": xv_opt_s, "xv15_early_target_s": 15.0,
-           "fitness_per_s": ours, "baseline_rbfinterpolator_fitness_per_s": base, "speedup": ours / base}
+           "fitness_per_s": ours, "baseline_rbfinterpolator_fitness_per_s": base, "speedup": ratio,
+           "speedup_each_repeat": [r[2] for r in rates]}
     if args.json:
         print(json.dumps(out))
     else:
@@ -107,7 +114,8 @@ def _measure(args):
               f"{xv_opt_s:.2f} s  (target < 15 s)")
         print(f"fitness evaluations/s, suite (batched OLS + separable grid): {ours:8.0f}")
         print(f"fitness evaluations/s, scipy RBFInterpolator per particle:   {base:8.0f}")
-        print(f"ratio suite / baseline: {ours / base:.1f}x  (target >= 3)")
+        print(f"ratio suite / baseline: {ratio:.1f}x, median of {len(rates)} "
+              f"({', '.join(f'{r[2]:.2f}' for r in rates)})  (target >= 3)")
 
 
 if __name__ == "__main__":

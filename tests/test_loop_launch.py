@@ -99,7 +99,7 @@ def test_loop_launch_file_declares_documents_and_uses_every_argument(files):
     for bad, match in (({"mode": "warp"}, "mode must be"), ({"embed_surrogate": "maybe"}, "embed_surrogate must be"),
                        ({"steps": "many"}, "steps must be an integer"), ({"network_file": ""}, "network_file is needed"),
                        ({"namespace": "/9x"}, "not a valid ROS namespace"), ({"rate_hz": "-5"}, "rate_hz must be"),
-                       ({"inverse": "magic"}, "inverse must be")):
+                       ({"inverse": "magic"}, "inverse must be"), ({"executor": "magic"}, "executor must be")):
         with pytest.raises(ValueError, match=match):
             mod.node_settings({**defaults, "scenario": str(files / "short.yaml"), "network_file": "n.json", **bad})
 

@@ -359,14 +359,33 @@ print("clean exit", flush=True)
 """
 
 
-def test_second_sigint_during_clean_up_prints_no_traceback(tmp_path):
+@pytest.mark.parametrize("executor", ["single", "events"])
+def test_second_sigint_during_clean_up_prints_no_traceback(tmp_path, executor):
+    # spin_node on either executor (TILT_ROS_EXECUTOR): a Ctrl-C ends the spin, cleanly
     script = tmp_path / "twice.py"
     script.write_text(SIGINT_TWICE.format(paths=[str(REPO / "src" / p) for p in ("tilt_msgs_py", "tilt_model")]))
-    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60)
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60,
+                       env={**os.environ, "TILT_ROS_EXECUTOR": executor})
     assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr[-2000:]
     # (Fast DDS writes its own transport errors to stdout where /dev/shm is small: not ours)
     ours = " ".join(line for line in r.stdout.splitlines() if "RTPS_" not in line).split()
     assert r.returncode == 0 and ours == ["destroyed", "clean", "exit"], (r.returncode, r.stdout)
+
+
+def test_the_executor_is_chosen_by_name_or_environment(ctx, monkeypatch):
+    from rclpy.executors import SingleThreadedExecutor
+
+    from tilt_msgs_py.ros_setup import make_executor
+
+    monkeypatch.delenv("TILT_ROS_EXECUTOR", raising=False)
+    assert isinstance(make_executor(context=ctx), SingleThreadedExecutor)
+    monkeypatch.setenv("TILT_ROS_EXECUTOR", "events")
+    ex = make_executor(context=ctx)
+    assert type(ex).__name__ == "EventsExecutor"
+    ex.shutdown()
+    monkeypatch.setenv("TILT_ROS_EXECUTOR", "fast")
+    with pytest.raises(ValueError, match="unknown executor 'fast'"):
+        make_executor(context=ctx)
 
 
 # ----------------------------------------------------------------------- item 18: empty range

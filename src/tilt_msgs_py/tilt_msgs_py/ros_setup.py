@@ -13,7 +13,7 @@ import os
 import signal
 import threading
 
-__all__ = ["localhost_default", "spin_node"]
+__all__ = ["localhost_default", "spin_node", "make_executor", "EXECUTORS"]
 
 
 def localhost_default() -> str:
@@ -42,6 +42,38 @@ def _uninterruptible():
         signal.signal(signal.SIGINT, old)
 
 
+#: the executors a node of the suite can spin on (``TILT_ROS_EXECUTOR``)
+EXECUTORS = ("single", "events")
+
+
+def make_executor(kind: str | None = None, *, threads: int = 0, context=None):
+    """The executor a node process spins: ``threads`` > 0 a MultiThreadedExecutor, else
+    ``kind`` (default: the environment's ``TILT_ROS_EXECUTOR``, else "single"): "single"
+    rclpy's SingleThreadedExecutor, "events" rclpy.experimental.EventsExecutor (C++)."""
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+    if threads > 0:
+        return MultiThreadedExecutor(num_threads=threads, context=context)
+    kind = (kind or os.environ.get("TILT_ROS_EXECUTOR", "") or "single").strip().lower()
+    if kind not in EXECUTORS:
+        raise ValueError(f"unknown executor {kind!r} (TILT_ROS_EXECUTOR); use one of {', '.join(EXECUTORS)}")
+    if kind == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    return SingleThreadedExecutor(context=context)
+
+
+def spin(executor, context) -> None:
+    """``executor.spin()``; an EventsExecutor by ``spin_once`` until the context shuts
+    down (its own ``spin`` does not return on shutdown in rclpy 7.1)."""
+    if type(executor).__name__ != "EventsExecutor":
+        executor.spin()
+        return
+    while context.ok():
+        executor.spin_once(timeout_sec=0.1)
+
+
 def spin_node(make_node, args=None, *, threads: int = 0) -> None:
     """``rclpy.init``, build the node, spin until Ctrl-C or shutdown, clean up.
 
@@ -50,14 +82,14 @@ def spin_node(make_node, args=None, *, threads: int = 0) -> None:
     """
     localhost_default()
     import rclpy
-    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
     node = make_node()
-    executor = MultiThreadedExecutor(num_threads=threads) if threads > 0 else SingleThreadedExecutor()
+    executor = make_executor(threads=threads)
     executor.add_node(node)
     try:
-        executor.spin()
+        spin(executor, node.context)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except Exception:  # noqa: BLE001

@@ -3,7 +3,7 @@
     ros2 launch tilt_optimizer loop.launch.py network_file:=PATH [scenario:=conversion] [rate_hz:=0]
         [mode:=lockstep] [inverse:=network] [surrogate:=service] [embed_surrogate:=false]
         [command_delay_steps:=0] [steps:=0] [reliability:=reliable] [integrator:=rk4-loads-held]
-        [report_dir:=DIR] [exit_when_done:=false] [namespace:=/loop]
+        [report_dir:=DIR] [exit_when_done:=false] [namespace:=/loop] [executor:=events]
 
 ``ros2 launch tilt_optimizer loop.launch.py --show-args`` lists every argument (ARGUMENTS
 below). Starts ``surrogate_node`` (in ``NAMESPACE/surrogate``, serving ``network_file``),
@@ -40,6 +40,8 @@ ARGUMENTS = (
     ("report_dir", "", "folder the nodes write sim.json and controller.json in at the end ('' = none)"),
     ("exit_when_done", "false", "the sim process exits after its last step"),
     ("namespace", "/loop", "namespace of the loop's nodes (the surrogate in NAMESPACE/surrogate)"),
+    ("executor", "events", "the nodes' rclpy executor: events (rclpy.experimental.EventsExecutor) or single "
+                           "(SingleThreadedExecutor); set as TILT_ROS_EXECUTOR"),
 )
 
 
@@ -64,6 +66,10 @@ def node_settings(values: dict) -> dict:
 
     from tilt_optimizer.app.fly_processes import loop_parameters
 
+    from tilt_msgs_py.ros_setup import EXECUTORS
+
+    if values["executor"].strip() not in EXECUTORS:
+        raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {values['executor']!r}")
     path = scenario_path(values["scenario"])
     sc = load_scenario(path)
     rate = _number("rate_hz", values["rate_hz"], float)
@@ -109,5 +115,6 @@ def generate_launch_description():
     return LaunchDescription([
         *[DeclareLaunchArgument(name, default_value=default, description=desc) for name, default, desc in ARGUMENTS],
         SetEnvironmentVariable("ROS_AUTOMATIC_DISCOVERY_RANGE", localhost_default()),
+        SetEnvironmentVariable("TILT_ROS_EXECUTOR", LaunchConfiguration("executor")),
         OpaqueFunction(function=nodes),
     ])

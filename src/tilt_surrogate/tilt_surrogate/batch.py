@@ -131,16 +131,19 @@ GEMM_PAIRS = 65_536
 
 
 def _design(a: np.ndarray, centers: np.ndarray, width) -> np.ndarray:
-    """Basis outputs h_j(a_i), eq. (16): (..., n, m); ``width`` a scalar or broadcastable."""
+    """Basis outputs h_j(a_i), eq. (16): (..., n, m); ``width`` a scalar or broadcastable
+    (one per network ``(P, 1, 1)`` or one per neuron ``(P, 1, m)``)."""
     d = a.shape[-1]
     if d >= 3 and a.shape[-2] * centers.shape[-2] >= GEMM_PAIRS:
-        # -|a - c|^2 = 2 a.c - |a|^2 - |c|^2, clipped at 0 (rounding), every step in place
-        e = a @ np.swapaxes(centers, -1, -2)
-        e *= 2.0
-        e -= np.add.reduce(a * a, axis=-1)[..., :, None]
-        e -= np.add.reduce(centers * centers, axis=-1)[..., None, :]
-        np.minimum(e, 0.0, out=e)
-        e *= 0.5 / (width * width)
+        # -|a - c|^2 / 2s^2 = a.(c / s^2) - |a|^2 / 2s^2 - |c|^2 / 2s^2 as ONE matrix product
+        # of augmented vectors [a, |a|^2, 1] . [c / s^2, -1 / 2s^2, -|c|^2 / 2s^2] (per-neuron
+        # s allowed), then exp in place: two passes over the (n, m) array instead of six
+        inv = 1.0 / np.broadcast_to(np.asarray(width, dtype=float) ** 2, centers.shape[:-2] + (1, centers.shape[-2]))
+        inv = np.swapaxes(inv, -1, -2)  # (..., m, 1)
+        aa = np.concatenate([a, np.add.reduce(a * a, axis=-1)[..., None], np.ones(a.shape[:-1] + (1,))], axis=-1)
+        cc = np.concatenate([centers * inv, -0.5 * inv,
+                             -0.5 * np.add.reduce(centers * centers, axis=-1)[..., None] * inv], axis=-1)
+        e = aa @ np.swapaxes(cc, -1, -2)
         return np.exp(e, out=e)
     d2 = _sqdist(a, centers)
     d2 *= -0.5 / (width * width)
@@ -297,7 +300,9 @@ def fit_batch(
 
     # Output weights in the original basis: A = Q Rt with Rt upper triangular; solve
     # Rt w = Q^T Y (inactive slots get an identity row and zero right-hand side).
-    A = np.concatenate([ones, np.take_along_axis(K, sel[:, None, :], axis=2)], axis=2)
+    # the chosen columns K[p, :, sel[p]] (a row gather of K^T: the same numbers as
+    # take_along_axis, several times faster)
+    A = np.concatenate([ones, np.swapaxes(np.swapaxes(K, 1, 2)[pidx[:, None], sel], 1, 2)], axis=2)
     act1 = np.concatenate([np.ones((P, 1), dtype=bool), active], axis=1)
     A *= act1[:, None, :]
     Rt = np.swapaxes(Q, 1, 2) @ A  # (P, M+1, M+1)

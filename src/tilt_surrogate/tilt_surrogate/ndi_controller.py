@@ -303,7 +303,9 @@ def main(args=None):
 
     localhost_default()
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
+
+    from tilt_msgs_py.ros_setup import make_executor, spin
 
     rclpy.init(args=args)
     nodes = []
@@ -325,11 +327,11 @@ def main(args=None):
                 Parameter("surrogate_namespace", value=sur.get_namespace()),
                 Parameter("surrogate", value="service")])
         nodes.append(node)
-        ex = SingleThreadedExecutor()
+        ex = make_executor()
         for n in nodes:
             ex.add_node(n)
         try:
-            ex.spin()
+            spin(ex, node.context)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:

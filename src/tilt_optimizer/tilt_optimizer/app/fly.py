@@ -240,7 +240,7 @@ def fly_through_processes(scenario, args, out: Path, nets: dict, say):
     got = fly_processes(scenario, key, scenario_ref=str(scenario_path(args.scenario).resolve()),
                         network_file=str(Path(net_file).resolve()) if net_file else "", out=out,
                         realtime=args.realtime, namespace=args.namespace, timeout_s=args.timeout,
-                        quiet=args.quiet)
+                        quiet=args.quiet, executor=args.executor)
     sim, ctl, hist = got["sim"], got["controller"], got["history"]
     results = {}
     if not args.only:
@@ -316,6 +316,10 @@ def _arguments(p):
     p.add_argument("--no-figures", action="store_true", help="no PNGs")
     p.add_argument("--processes", action="store_true", help="fly --controller through sim_node, ndi_controller and "
                    "surrogate_node as processes (lockstep unless --realtime; the references in-process)")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="with --processes: the nodes' rclpy executor: events (rclpy.experimental.EventsExecutor, "
+                        "the default: fewer deadline misses in bench/bench_loop.py) or single "
+                        "(SingleThreadedExecutor); also TILT_ROS_EXECUTOR for ros2 run")
     p.add_argument("--namespace", default=None, help="with --processes: the nodes' ROS namespace "
                    "(default /tilt_<pid>_<n>)")
     p.add_argument("--timeout", type=finite_float("--timeout", 0), default=None, help="with --processes: seconds to wait for "

@@ -37,6 +37,11 @@ __all__ = ["loop_parameters", "fly_processes", "parameter_args"]
 INVERSES = {"network": "network", "true": "true", "random": "random"}
 
 
+#: the loop processes' executor: bench/bench_loop.py measured fewer deadline misses and a
+#: shorter call tail with rclpy.experimental.EventsExecutor than with SingleThreadedExecutor
+DEFAULT_LOOP_EXECUTOR = "events"
+
+
 def loop_parameters(scenario, *, scenario_ref: str, namespace: str = "/loop", mode: str = "lockstep",
                     inverse: str = "network", surrogate: str = "service", network_file: str = "",
                     embed_surrogate: bool = False, command_delay_steps: int = 0, steps: int = 0,
@@ -141,8 +146,11 @@ def _wait_json(path: Path, procs: Processes, deadline: float, what: str) -> dict
 
 def fly_processes(scenario, controller: str, *, scenario_ref: str, network_file: str, out: Path,
                   realtime: bool = False, namespace: str | None = None, delay_steps: int = 0,
-                  timeout_s: float | None = None, record: bool = True, quiet: bool = False) -> dict:
-    """Fly ``scenario`` with the three loop nodes as processes; returns ``{"sim", "controller",
+                  timeout_s: float | None = None, record: bool = True, quiet: bool = False,
+                  executor: str = DEFAULT_LOOP_EXECUTOR) -> dict:
+    """Fly ``scenario`` with the three loop nodes as processes, each spinning ``executor``
+    ("events": rclpy.experimental.EventsExecutor, the default, measured in bench/bench_loop.py;
+    "single": SingleThreadedExecutor); returns ``{"sim", "controller",
     "launch", "history"}`` (``history``: (t, states, commands) as the launcher's subscriber
     got them, or None). The subscriber is passive (the sim does not wait for it) and the
     loop's writers keep only the newest sample, so under load it can miss states:
@@ -151,16 +159,19 @@ def fly_processes(scenario, controller: str, *, scenario_ref: str, network_file:
     try:
         return _fly(scenario, controller, scenario_ref=scenario_ref, network_file=network_file, out=out,
                     realtime=realtime, namespace=namespace, delay_steps=delay_steps, timeout_s=timeout_s,
-                    record=record, quiet=quiet)
+                    record=record, quiet=quiet, executor=executor)
     finally:
         restore_signals(old)
 
 
 def _fly(scenario, controller, *, scenario_ref, network_file, out, realtime, namespace, delay_steps, timeout_s,
-         record, quiet) -> dict:
-    from tilt_msgs_py.ros_setup import localhost_default
+         record, quiet, executor) -> dict:
+    from tilt_msgs_py.ros_setup import EXECUTORS, localhost_default
 
+    if executor not in EXECUTORS:
+        raise ValueError(f"unknown executor {executor!r}; use one of {', '.join(EXECUTORS)}")
     env = ros_env()
+    env["TILT_ROS_EXECUTOR"] = executor  # the nodes' executor (tilt_msgs_py.ros_setup.make_executor)
     localhost_default()  # (ros_env did it already; DDS stays on this host before rclpy.init)
     import rclpy
     from rclpy.context import Context
