@@ -71,6 +71,41 @@ def test_loads_held_integrator_stays_close_to_full_rk4(trim60):
     assert np.max(np.abs(q["rk4"] - q["rk4-loads-held"])) < 0.05 * peak
 
 
+def test_warm_started_inflow_gives_the_cold_solution_in_fewer_passes(trim60):
+    """The simulator starts each step's rotor inflow from the last step's: the same
+    solution to the solver's tolerance (loads and a whole flight), fewer blade-element passes."""
+    X = np.asarray(trim60.inputs, dtype=float)[None].repeat(3, axis=0)
+    X[1, 12] += 2.0  # longitudinal cyclic
+    X[2, 6] += 3.0  # u
+    cold, ok, det = evaluate_full(X)
+    assert ok.all()
+    lam = det["rotor"]["lambda"]
+    warm, ok_w, det_w = evaluate_full(X, inflow_guess=lam + 1e-4)
+    assert ok_w.all()
+    assert np.allclose(warm, cold, rtol=1e-5, atol=1e-6)  # the inflow tolerance is 1e-8
+    assert np.max(np.abs(det_w["rotor"]["lambda"] - lam)) < 1e-7
+    assert det_w["rotor"]["iterations"].max() < det["rotor"]["iterations"].max()
+    with pytest.raises(ValueError, match=r"inflow_guess must be \(6, 3\)"):
+        evaluate_full(X, inflow_guess=np.zeros((3, 3)))
+    bad = lam.copy()
+    bad[0] = np.nan  # a row without a usable guess gets the cold start
+    assert np.allclose(evaluate_full(X, inflow_guess=bad)[0], cold, rtol=1e-5, atol=1e-6)
+
+    states = {}
+    for warm_start in (True, False):
+        sim = XV15Sim(0.005)
+        sim.reset_trim(trim60)
+        for k in range(200):
+            u = trim60.inputs[9:17].copy()
+            u[3] += 1.5 * math.sin(k / 20.0)
+            sim.step(u[None], 30.0 + 0.05 * k)
+            if not warm_start:
+                sim._inflow = None  # every step from the linear-aerodynamics start
+        states[warm_start] = sim.state.copy()
+    assert np.allclose(states[True], states[False], rtol=1e-8, atol=1e-8)
+    assert np.max(np.abs(states[True][0, :3])) > 1e-3  # the cyclic moved the aircraft
+
+
 def test_nacelle_rate_limit_and_saturation(trim60):
     sim = XV15Sim(0.01)
     sim.reset_trim(trim60)

@@ -18,8 +18,11 @@ The model is ``tilt_model.xv15`` (x-dot = F(x, u), eq. 14) with its public core
   - ``integrator="rk4-loads-held"`` (default): the model is evaluated once per step, at the
     step's start; its body-axis force and moment (rotors + airframe) are held over the step
     and RK4 integrates the rigid-body equations (eq. 13: gravity, inertial coupling,
-    kinematics, position) with them. One model call a step (the model call costs ~2 ms of
-    Python overhead on this machine, so 4 per 5 ms step cannot run in real time at 200 Hz).
+    kinematics, position) with them. One model call a step (the model call costs ~1.6 ms of
+    Python overhead on this machine, so 4 per 5 ms step cannot run in real time at 200 Hz);
+    its rotor inflow starts from the last step's solution (``evaluate_full(inflow_guess=)``:
+    the same solution to the solver's tolerance, one blade-element pass fewer: 2.2 -> 1.6 ms;
+    a step whose warm start fails is solved again from the cold start).
     The loads are sampled like the controls; the error is first order in the step for the
     load terms only (tests/test_loop_sim.py bounds the difference to full RK4).
 
@@ -108,6 +111,7 @@ class XV15Sim:
         self.t_s = 0.0
         self.steps = 0
         self.model_calls = 0
+        self._inflow = None
 
     # ------------------------------------------------------------------ set-up
     def reset(self, state) -> np.ndarray:
@@ -122,6 +126,7 @@ class XV15Sim:
         self.state = S.copy()
         self.t_s = 0.0
         self.steps = 0
+        self._inflow = None  # the last model call's rotor inflow: the next call's start
         return self.state
 
     @staticmethod
@@ -172,7 +177,13 @@ class XV15Sim:
             k3 = self._full_deriv(np.column_stack([x9 + 0.5 * dt * k2, nac]), Uc, nac)[0]
             k4 = self._full_deriv(np.column_stack([x9 + dt * k3, nac]), Uc, nac)[0]
         else:
-            xdot, ok, det = evaluate_full(self._model_inputs(S[:, :9], Uc, nac))
+            # the rotor inflow starts from the last step's (warm start: the same solution to
+            # the solver's tolerance, one blade-element pass fewer a step)
+            X = self._model_inputs(S[:, :9], Uc, nac)
+            xdot, ok, det = evaluate_full(X, inflow_guess=self._inflow)
+            if self._inflow is not None and not ok.all():  # never worse than the cold start
+                xdot, ok, det = evaluate_full(X)
+            self._inflow = det["rotor"]["lambda"].copy()
             self.model_calls += 1
             F, Mo = det["force_N"], det["moment_Nm"]
             nac_rad = np.radians(nac)

@@ -65,7 +65,7 @@ def configuration_schedule(nacelle_deg):
 
 
 def evaluate_full(X: np.ndarray, grid: rotor.RotorGrid = rotor.GRID, *, rpm=None, flap_deg=None,
-                  lat_prog_deg=None):
+                  lat_prog_deg=None, inflow_guess=None):
     """Core model on a validated (N, 18) array: returns (xdot (N,9), ok (N,), details).
 
     ``rpm`` (rotor speed, the governor's selected rpm held: quasi-steady governor) and
@@ -74,7 +74,9 @@ def evaluate_full(X: np.ndarray, grid: rotor.RotorGrid = rotor.GRID, *, rpm=None
     programmed lateral cyclic (controls.lateral_programme), the same first-harmonic
     feathering theta1c in each rotor's own frame (mirror-symmetric, so it tilts the discs
     outboard / inboard together, unlike delta_lat); it adds to theta1c of each rotor in
-    the counter-clockwise frame of rotor.py."""
+    the counter-clockwise frame of rotor.py. ``inflow_guess`` ``(2N, 3)``: a starting inflow
+    per rotor (right rotors, then left), e.g. ``details["rotor"]["lambda"]`` of the last
+    call of a simulation (rotor.solve_rotor)."""
     X = np.asarray(X, dtype=float)
     N = X.shape[0]
     states = X[:, :9]
@@ -117,7 +119,7 @@ def evaluate_full(X: np.ndarray, grid: rotor.RotorGrid = rotor.GRID, *, rpm=None
             "theta1c": sgn_b * lat + lprog, "theta1s": -a_tilt, "nu2_minus_1": nu2m1,
         })
     st = {k: np.concatenate([st_parts[0][k], st_parts[1][k]]) for k in st_parts[0]}
-    ro = rotor.solve_rotor(st, grid=grid)
+    ro = rotor.solve_rotor(st, grid=grid, inflow_guess=inflow_guess)
     F = np.zeros((N, 3))
     Mo = np.zeros((N, 3))
     wakes = []

@@ -436,7 +436,7 @@ def _blocked_pass(st, lam, beta, Bl, block, grid, final=True, fresh=None):
 
 
 def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER,
-                grid: RotorGrid = GRID, block: int | None = None):
+                grid: RotorGrid = GRID, block: int | None = None, inflow_guess=None):
     """Solve inflow (eqs. 3-5) and flapping (eq. 9) to convergence for every rotor.
 
     Per-rotor iteration: flapping from the current inflow (affine, exact), a blade
@@ -447,6 +447,11 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
     come back with ``converged=False``.  Each pass runs over all rotors still moving, in
     blocks of ``block`` for the blade-element arrays, so the slow few of a large batch
     share their passes instead of paying the per-pass overhead once per chunk.
+
+    ``inflow_guess`` ``(M, 3)``: a starting inflow [lambda0, lambda1c, lambda1s] per rotor
+    (e.g. the last step's solution in a simulation) instead of the linear-aerodynamics
+    start; rows that are not finite get that start. The converged result is the same to
+    the tolerance; the iteration only starts closer (fewer passes).
     """
     block = BET_BLOCK if block is None else int(block)
     M = st["theta0"].shape[0]
@@ -458,9 +463,18 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
                                                       nu2_minus_1=st.get("nu2_minus_1"), return_pi=True)
     # starting inflow: the same quasi-steady Pitt-Peters equations solved with the
     # linear-aerodynamics loads (affine in lambda), a few O(M) Newton iterations
-    lam = np.zeros((M, 3))
-    lam[:, 0] = _initial_lambda0(st)
-    lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), N_INIT, keep_going=True)
+    guess = None if inflow_guess is None else np.asarray(inflow_guess, dtype=float)
+    if guess is not None and guess.shape != (M, 3):
+        raise ValueError(f"inflow_guess must be ({M}, 3), got {guess.shape}")
+    good = None if guess is None else np.all(np.isfinite(guess), axis=1) & (np.abs(guess[:, 0]) < 1.0)
+    if good is not None and good.all():
+        lam = guess.copy()
+    else:
+        lam = np.zeros((M, 3))
+        lam[:, 0] = _initial_lambda0(st)
+        lam = _newton_inflow(st, lam, c0, Cl, np.zeros((M, 3)), N_INIT, keep_going=True)
+        if good is not None:
+            lam[good] = guess[good]
     converged = np.zeros(M, dtype=bool)
     iters = np.zeros(M, dtype=int)
     out = {k: np.full(M, np.nan) for k in ("C_T", "C_Ls", "C_Mc", "C_H", "C_S", "C_Q")}
