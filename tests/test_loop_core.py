@@ -102,7 +102,9 @@ def test_warm_started_inflow_gives_the_cold_solution_in_fewer_passes(trim60):
             if not warm_start:
                 sim._inflow = None  # every step from the linear-aerodynamics start
         states[warm_start] = sim.state.copy()
-    assert np.allclose(states[True], states[False], rtol=1e-8, atol=1e-8)
+    # rates, attitudes, velocities to 1e-8; positions (integrated twice) to 1e-7
+    assert np.allclose(states[True][:, :9], states[False][:, :9], rtol=1e-8, atol=1e-8)
+    assert np.allclose(states[True][:, 9:], states[False][:, 9:], rtol=1e-8, atol=1e-7)
     assert np.max(np.abs(states[True][0, :3])) > 1e-3  # the cyclic moved the aircraft
 
 

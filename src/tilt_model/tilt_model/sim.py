@@ -180,8 +180,9 @@ class XV15Sim:
             # the rotor inflow starts from the last step's (warm start: the same solution to
             # the solver's tolerance, one blade-element pass fewer a step)
             X = self._model_inputs(S[:, :9], Uc, nac)
-            xdot, ok, det = evaluate_full(X, inflow_guess=self._inflow)
-            if self._inflow is not None and not ok.all():  # never worse than the cold start
+            guess = self._inflow if self._inflow is not None and self._inflow.shape[0] == 2 * B else None
+            xdot, ok, det = evaluate_full(X, inflow_guess=guess)
+            if guess is not None and not ok.all():  # never worse than the cold start
                 xdot, ok, det = evaluate_full(X)
             self._inflow = det["rotor"]["lambda"].copy()
             self.model_calls += 1

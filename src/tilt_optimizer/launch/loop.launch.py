@@ -68,7 +68,7 @@ def node_settings(values: dict) -> dict:
 
     from tilt_msgs_py.ros_setup import EXECUTORS
 
-    if values["executor"].strip() not in EXECUTORS:
+    if values["executor"].strip().lower() not in EXECUTORS:
         raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {values['executor']!r}")
     path = scenario_path(values["scenario"])
     sc = load_scenario(path)

@@ -123,10 +123,11 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 #: from this many point-centre pairs per network, with 3 or more inputs, the design matrix
-#: takes the |a|^2 + |c|^2 - 2 a.c form (one matrix product, in place); below it, or with
-#: 1-2 inputs, the coordinate sum. Measured on a 2-core machine, design matrix with exp,
-#: one BLAS thread: 9 networks x 4096 points x 99 neurons x 5 inputs 95 -> 16 ms; 20 x
-#: 4096 x 59 x 3 inputs 62 -> 25 ms; no gain at 2 inputs. Values agree to 3e-14.
+#: is one matrix product of augmented vectors (the expanded |a - c|^2, _design) and an exp
+#: in place; below it, or with 1-2 inputs, the coordinate sum. Measured on a 2-core
+#: machine, design matrix with exp, one BLAS thread: 9 networks x 4096 points x 99 neurons
+#: x 5 inputs 95 ms (coordinate sum) -> 16 ms (expanded, six passes, session 4) -> 7.2 ms
+#: (augmented, two passes); no gain at 2 inputs. Values agree to about 1e-13.
 GEMM_PAIRS = 65_536
 
 

@@ -450,7 +450,7 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
 
     ``inflow_guess`` ``(M, 3)``: a starting inflow [lambda0, lambda1c, lambda1s] per rotor
     (e.g. the last step's solution in a simulation) instead of the linear-aerodynamics
-    start; rows that are not finite get that start. The converged result is the same to
+    start; rows that are not finite, or with |lambda0| >= 1, get that start. The converged result is the same to
     the tolerance; the iteration only starts closer (fewer passes).
     """
     block = BET_BLOCK if block is None else int(block)
@@ -505,7 +505,8 @@ def solve_rotor(st, tol: float = P.INFLOW_TOL, max_iter: int = P.INFLOW_MAX_ITER
         # go on with the derivative they have (a chord step: converging as fast for those)
         fresh = (last_step[rows] > JACOBIAN_REFRESH_STEP) if it < N_EXACT else np.zeros(active.size, bool)
         any_fresh = fresh.any()  # (last_step starts at inf: everyone on the first pass)
-        # the first pass is never taken as the last (it starts from the linear-aero guess),
+        # the first pass is never taken as the last (it starts from a guess: linear aero or
+        # the caller's inflow_guess),
         # so it skips the in-plane and torque loads, which are only kept from the last pass
         final = it > 0
         bet = _blocked_pass(sub, la, beta, Bs if any_fresh else None, block, grid, final, fresh)
