@@ -177,3 +177,24 @@ def test_one_spread_per_network_equals_separate_fits():
         np.testing.assert_allclose(predict_grid_batch(fit, G)[p], predict_batch(one, grid)[0], atol=1e-11)
     with pytest.raises(ValueError, match="positive"):
         fit_batch(Z, Y, spread=np.array([0.1, -0.1, 0.2]), max_neurons=5)
+
+
+def test_large_design_matrix_form_equals_the_distance_form():
+    """The 3+-input design matrix on many points (one matmul of augmented vectors, then exp)
+    against exp(-|a - c|^2 / 2 s^2) from the coordinate distances, for every width layout
+    the batch code passes: one width, one per network, one per neuron; shared and
+    per-network points."""
+    from tilt_surrogate.batch import GEMM_PAIRS, _sqdist
+
+    rng = np.random.default_rng(3)
+    P, G, M, d = 3, 2048, 40, 4
+    assert G * M >= GEMM_PAIRS  # the matrix-product path is the one under test
+    centers = rng.uniform(size=(P, M, d))
+    for points in (rng.uniform(size=(G, d)), rng.uniform(size=(P, G, d))):
+        for width in (0.2, rng.uniform(0.05, 0.5, (P, 1, 1)), rng.uniform(0.05, 0.5, (P, 1, M))):
+            h = _design(points, centers, width)
+            a = points if points.ndim == 3 else np.broadcast_to(points, (P, G, d))
+            ref = np.exp(-0.5 * _sqdist(a, centers) / np.asarray(width) ** 2)
+            assert h.shape == (P, G, M)
+            assert np.max(np.abs(h - ref)) < 1e-12
+            assert np.all(h <= 1.0 + 1e-12) and np.all(h >= 0.0)

@@ -249,7 +249,9 @@ def fit_batch(
     sel = np.zeros((P, M), dtype=int)
     active = np.zeros((P, M), dtype=bool)
     add = np.add.reduce  # np.sum / np.mean without their Python wrappers (the same sums)
+    every = np.logical_and.reduce  # .all() without its wrapper
     mse = add(add(R * R, axis=2), axis=1) / N
+    goal = mse_goal > 0
     # The candidates' columns orthogonalized against the chosen ones are never formed: with
     # Q orthonormal, candidate j's residual column is C_j - Q_t (Q_t^T C_j), so its squared
     # norm and its projection on the residual targets follow by rank-one updates from one
@@ -272,32 +274,33 @@ def fit_batch(
         j = (gain >= (best - tie_tol * np.abs(best))[:, None]).argmax(axis=1)
         go = np.isfinite(gain[pidx, j])
         go &= mse > mse_goal
-        all_go = bool(go.all())
-        if not all_go and not go.any():
+        all_go = bool(every(go))
+        if not all_go and not np.logical_or.reduce(go):
             break
         q = Ct[pidx, j, None, :]  # (P, 1, N): the chosen column, orthogonalized against Q twice
         Qt = Q[:, :, :t + 1]
-        QtT = np.swapaxes(Qt, 1, 2)
+        QtT = Qt.transpose(0, 2, 1)
         for _ in range(2):
             q = q - (q @ Qt) @ QtT
         nq = np.sqrt(add(q * q, axis=2))  # (P, 1)
-        if all_go and bool((nq > 0).all()):
+        if all_go and bool(every(nq > 0, axis=None)):
             q /= nq[:, :, None]
         else:
             q /= np.where(go[:, None] & (nq > 0), nq, 1.0)[:, :, None]
             q[~go] = 0.0
         Q[:, :, t + 1] = q[:, 0, :]
-        qc = np.swapaxes(q, 1, 2)
+        qc = q.transpose(0, 2, 1)
         v = Ct @ qc  # (P, candidates, 1) = (residual columns) . q
         qR = q @ R  # (P, 1, k)
-        R -= qc @ qR
-        proj -= v @ qR
+        R -= qc * qR  # outer products (one term each: the same numbers as a matmul)
+        proj -= v * qR
         v = v[:, :, 0]
         norms -= v * v
         floor[pidx[go], j[go]] = np.inf
         sel[:, t] = j
         active[:, t] = go
-        mse = add(add(R * R, axis=2), axis=1) / N
+        if goal:  # (with no goal the stop is only a residual exactly zero from the start)
+            mse = add(add(R * R, axis=2), axis=1) / N
 
     # Output weights in the original basis: A = Q Rt with Rt upper triangular; solve
     # Rt w = Q^T Y (inactive slots get an identity row and zero right-hand side).
@@ -307,8 +310,8 @@ def fit_batch(
     act1 = np.concatenate([np.ones((P, 1), dtype=bool), active], axis=1)
     A *= act1[:, None, :]
     Rt = np.swapaxes(Q, 1, 2) @ A  # (P, M+1, M+1)
-    Rt = np.triu(Rt)
     mask2 = act1[:, :, None] & act1[:, None, :]
+    mask2 &= np.triu(np.ones((M + 1, M + 1), dtype=bool))  # upper triangle, active rows and columns
     Rt = np.where(mask2, Rt, 0.0)
     diag = np.arange(M + 1)
     Rt[:, diag, diag] = np.where(act1, Rt[:, diag, diag], 1.0)
