@@ -198,3 +198,21 @@ def test_large_design_matrix_form_equals_the_distance_form():
             assert h.shape == (P, G, M)
             assert np.max(np.abs(h - ref)) < 1e-12
             assert np.all(h <= 1.0 + 1e-12) and np.all(h >= 0.0)
+
+
+def test_design_matrix_with_points_on_the_centres_and_one_network():
+    """fit_batch's own use: the samples are the centres (h = 1 on the diagonal, up to
+    rounding in the matrix-product form); and rbf.py's unbatched layout, 2-D centres with
+    one width per neuron."""
+    from tilt_surrogate.batch import GEMM_PAIRS, _sqdist
+
+    rng = np.random.default_rng(4)
+    Z = rng.uniform(size=(2, 300, 3))
+    assert 300 * 300 >= GEMM_PAIRS
+    h = _design(Z, Z, 0.05)
+    assert np.max(np.abs(np.diagonal(h, axis1=1, axis2=2) - 1.0)) < 1e-12
+    assert np.max(np.abs(h - np.exp(-0.5 * _sqdist(Z, Z) / 0.05 ** 2))) < 1e-12
+    pts, centres, widths = rng.uniform(size=(3000, 4)), rng.uniform(size=(30, 4)), rng.uniform(0.1, 0.4, 30)
+    h1 = _design(pts, centres, widths)
+    assert h1.shape == (3000, 30)
+    assert np.max(np.abs(h1 - np.exp(-0.5 * _sqdist(pts, centres) / widths ** 2))) < 1e-12

@@ -126,7 +126,7 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 #: is one matrix product of augmented vectors (the expanded |a - c|^2, _design) and an exp
 #: in place; below it, or with 1-2 inputs, the coordinate sum. Measured on a 2-core
 #: machine, design matrix with exp, one BLAS thread: 9 networks x 4096 points x 99 neurons
-#: x 5 inputs 95 ms (coordinate sum) -> 16 ms (expanded, six passes, session 4) -> 7.2 ms
+#: x 5 inputs 95 ms (coordinate sum) -> 14-16 ms (expanded, six passes, session 4) -> 7.2 ms
 #: (augmented, two passes); no gain at 2 inputs. Values agree to about 1e-13.
 GEMM_PAIRS = 65_536
 
@@ -251,7 +251,6 @@ def fit_batch(
     add = np.add.reduce  # np.sum / np.mean without their Python wrappers (the same sums)
     every = np.logical_and.reduce  # .all() without its wrapper
     mse = add(add(R * R, axis=2), axis=1) / N
-    goal = mse_goal > 0
     # The candidates' columns orthogonalized against the chosen ones are never formed: with
     # Q orthonormal, candidate j's residual column is C_j - Q_t (Q_t^T C_j), so its squared
     # norm and its projection on the residual targets follow by rank-one updates from one
@@ -299,14 +298,16 @@ def fit_batch(
         floor[pidx[go], j[go]] = np.inf
         sel[:, t] = j
         active[:, t] = go
-        if goal:  # (with no goal the stop is only a residual exactly zero from the start)
-            mse = add(add(R * R, axis=2), axis=1) / N
+        mse = add(add(R * R, axis=2), axis=1) / N  # (a network whose residual reaches 0 stops)
 
     # Output weights in the original basis: A = Q Rt with Rt upper triangular; solve
     # Rt w = Q^T Y (inactive slots get an identity row and zero right-hand side).
     # the chosen columns K[p, :, sel[p]] (a row gather of K^T: the same numbers as
-    # take_along_axis, several times faster)
-    A = np.concatenate([ones, np.swapaxes(np.swapaxes(K, 1, 2)[pidx[:, None], sel], 1, 2)], axis=2)
+    # take_along_axis, several times faster), into a C-ordered A (the products below then
+    # round as before)
+    A = np.empty((P, N, M + 1))
+    A[:, :, 0] = 1.0
+    A[:, :, 1:] = np.swapaxes(np.swapaxes(K, 1, 2)[pidx[:, None], sel], 1, 2)
     act1 = np.concatenate([np.ones((P, 1), dtype=bool), active], axis=1)
     A *= act1[:, None, :]
     Rt = np.swapaxes(Q, 1, 2) @ A  # (P, M+1, M+1)
