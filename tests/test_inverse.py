@@ -158,3 +158,17 @@ def test_fast_path_serves_learned_widths_without_falling_back(net, kind, monkeyp
         assert fast.controls[0, 0] == pytest.approx(u_true, abs=1e-6)
         assert fast.controls[0, 0] == pytest.approx(slow.controls[0, 0], abs=1e-8)
         np.testing.assert_allclose(m.predict(fast.inputs), wanted, atol=1e-8)
+
+
+def test_small_newton_step_equals_the_lu_solve_and_refuses_a_singular_jacobian():
+    from tilt_surrogate.inverse import _solve_small
+
+    rng = np.random.default_rng(7)
+    for n in (1, 2, 3):
+        for _ in range(200):
+            J, r = rng.normal(size=(n, n)) + 3.0 * np.eye(n), rng.normal(size=n)
+            assert np.allclose(_solve_small(J, r), np.linalg.solve(J, -r), rtol=1e-12, atol=1e-12)
+        with pytest.raises(np.linalg.LinAlgError):
+            _solve_small(np.zeros((n, n)), np.ones(n))
+        with pytest.raises(np.linalg.LinAlgError):
+            _solve_small(np.full((n, n), np.nan), np.ones(n))

@@ -74,6 +74,35 @@ def _index(names: Sequence[str], wanted: Sequence[str], what: str) -> np.ndarray
     return np.asarray(out, dtype=int)
 
 
+def _solve_small(J, r):
+    """The Newton step -J^-1 r of a 1x1, 2x2 or 3x3 system by Cramer's rule in floats
+    (np.linalg.solve costs ~8 us of call overhead on 3 numbers); LinAlgError where J is
+    singular or not finite (the caller then takes the pseudo-inverse)."""
+    n = r.size
+    if n == 1:
+        a = float(J[0, 0])
+        if a == 0.0 or not math.isfinite(a):
+            raise np.linalg.LinAlgError("singular")
+        return np.array([-float(r[0]) / a])
+    if n == 2:
+        (a, b), (c, d) = J.tolist()
+        r0, r1 = r.tolist()
+        det = a * d - b * c
+        if det == 0.0 or not math.isfinite(det):
+            raise np.linalg.LinAlgError("singular")
+        return np.array([-(d * r0 - b * r1) / det, -(a * r1 - c * r0) / det])
+    (a, b, c), (d, e, f), (g, h, i) = J.tolist()
+    r0, r1, r2 = r.tolist()
+    A, B, C = e * i - f * h, f * g - d * i, d * h - e * g  # cofactors of the first row
+    det = a * A + b * B + c * C
+    if det == 0.0 or not math.isfinite(det):
+        raise np.linalg.LinAlgError("singular")
+    x0 = (A * r0 + (c * h - b * i) * r1 + (b * f - c * e) * r2) / det
+    x1 = (B * r0 + (a * i - c * g) * r1 + (c * d - a * f) * r2) / det
+    x2 = (C * r0 + (b * g - a * h) * r1 + (a * e - b * d) * r2) / det
+    return np.array([-x0, -x1, -x2])
+
+
 class InverseSolver:
     """Repeated inverse solves with one network and one choice of held/free/wanted names.
 
@@ -307,11 +336,12 @@ class InverseSolver:
         square = self.free.size == self.outs.size
         it = 0
         conv = False
+        every = np.logical_and.reduce
         for it in range(1, self.max_iter + 1):
             D = self._c_free - (u - lof) * isp  # (M, m): c - z
             h = exp(-g * (d2s + np.einsum("ij,ij->i", D, D)))
             r = h @ self._w + self._b - yw
-            if np.all(np.abs(r) <= scale):
+            if every(np.abs(r) <= scale):
                 conv = True
                 break
             J = (2.0 * ((self._wT * (h * g)) @ D) * isp if self._per_neuron else
@@ -319,7 +349,7 @@ class InverseSolver:
             try:
                 if not square:
                     raise np.linalg.LinAlgError
-                step = np.linalg.solve(J, -r)
+                step = _solve_small(J, r) if r.size <= 3 else np.linalg.solve(J, -r)
             except np.linalg.LinAlgError:
                 step = -np.linalg.pinv(J, rcond=1e-12) @ r
             u = np.minimum(np.maximum(u + step, lo), hi)
