@@ -13,7 +13,7 @@ import os
 import signal
 import threading
 
-__all__ = ["localhost_default", "spin_node", "make_executor", "EXECUTORS"]
+__all__ = ["localhost_default", "spin_node", "make_executor", "executor_kind", "EXECUTORS", "LOOP_EXECUTOR"]
 
 
 def localhost_default() -> str:
@@ -44,6 +44,18 @@ def _uninterruptible():
 
 #: the executors a node of the suite can spin on (``TILT_ROS_EXECUTOR``)
 EXECUTORS = ("single", "events")
+#: the loop launchers' default (bench/bench_loop.py measured fewer deadline misses and a
+#: shorter call tail with rclpy.experimental.EventsExecutor than with SingleThreadedExecutor)
+LOOP_EXECUTOR = "events"
+
+
+def executor_kind(kind: str | None = None) -> str:
+    """``kind`` (default: the environment's ``TILT_ROS_EXECUTOR``, else "single"), checked
+    against :data:`EXECUTORS` and normalized."""
+    kind = (kind or os.environ.get("TILT_ROS_EXECUTOR", "") or "single").strip().lower()
+    if kind not in EXECUTORS:
+        raise ValueError(f"unknown executor {kind!r} (TILT_ROS_EXECUTOR); use one of {', '.join(EXECUTORS)}")
+    return kind
 
 
 def make_executor(kind: str | None = None, *, threads: int = 0, context=None):
@@ -54,10 +66,7 @@ def make_executor(kind: str | None = None, *, threads: int = 0, context=None):
 
     if threads > 0:
         return MultiThreadedExecutor(num_threads=threads, context=context)
-    kind = (kind or os.environ.get("TILT_ROS_EXECUTOR", "") or "single").strip().lower()
-    if kind not in EXECUTORS:
-        raise ValueError(f"unknown executor {kind!r} (TILT_ROS_EXECUTOR); use one of {', '.join(EXECUTORS)}")
-    if kind == "events":
+    if executor_kind(kind) == "events":
         from rclpy.experimental import EventsExecutor
 
         return EventsExecutor(context=context)

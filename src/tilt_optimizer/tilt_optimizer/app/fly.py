@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tilt_msgs_py.ros_setup import EXECUTORS
+from tilt_msgs_py.ros_setup import EXECUTORS, LOOP_EXECUTOR
 from tilt_surrogate.scenario import SCENARIO_DIR, scenario_path  # noqa: F401  (re-exported)
 
 __all__ = ["add_parser", "main", "fly", "scenario_path", "SCENARIO_DIR", "LABELS"]
@@ -317,7 +317,7 @@ def _arguments(p):
     p.add_argument("--no-figures", action="store_true", help="no PNGs")
     p.add_argument("--processes", action="store_true", help="fly --controller through sim_node, ndi_controller and "
                    "surrogate_node as processes (lockstep unless --realtime; the references in-process)")
-    p.add_argument("--executor", choices=EXECUTORS, default="events",
+    p.add_argument("--executor", choices=EXECUTORS, default=LOOP_EXECUTOR,
                    help="with --processes: the nodes' rclpy executor: events (rclpy.experimental.EventsExecutor, "
                         "the default: fewer deadline misses in bench/bench_loop.py) or single "
                         "(SingleThreadedExecutor); also TILT_ROS_EXECUTOR for ros2 run")

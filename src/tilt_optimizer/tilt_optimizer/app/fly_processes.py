@@ -29,17 +29,14 @@ from types import SimpleNamespace
 
 import numpy as np
 
+from tilt_msgs_py.ros_setup import LOOP_EXECUTOR
+
 from .procs import (Processes, check_namespace, default_namespace, install_stop_signals, log, node_command,
                     restore_signals, ros_env)
 
 __all__ = ["loop_parameters", "fly_processes", "parameter_args"]
 
 INVERSES = {"network": "network", "true": "true", "random": "random"}
-
-
-#: the loop processes' executor: bench/bench_loop.py measured fewer deadline misses and a
-#: shorter call tail with rclpy.experimental.EventsExecutor than with SingleThreadedExecutor
-DEFAULT_LOOP_EXECUTOR = "events"
 
 
 def loop_parameters(scenario, *, scenario_ref: str, namespace: str = "/loop", mode: str = "lockstep",
@@ -147,7 +144,7 @@ def _wait_json(path: Path, procs: Processes, deadline: float, what: str) -> dict
 def fly_processes(scenario, controller: str, *, scenario_ref: str, network_file: str, out: Path,
                   realtime: bool = False, namespace: str | None = None, delay_steps: int = 0,
                   timeout_s: float | None = None, record: bool = True, quiet: bool = False,
-                  executor: str = DEFAULT_LOOP_EXECUTOR) -> dict:
+                  executor: str = LOOP_EXECUTOR) -> dict:
     """Fly ``scenario`` with the three loop nodes as processes, each spinning ``executor``
     ("events": rclpy.experimental.EventsExecutor, the default, measured in bench/bench_loop.py;
     "single": SingleThreadedExecutor); returns ``{"sim", "controller",
@@ -166,12 +163,10 @@ def fly_processes(scenario, controller: str, *, scenario_ref: str, network_file:
 
 def _fly(scenario, controller, *, scenario_ref, network_file, out, realtime, namespace, delay_steps, timeout_s,
          record, quiet, executor) -> dict:
-    from tilt_msgs_py.ros_setup import EXECUTORS, localhost_default
+    from tilt_msgs_py.ros_setup import executor_kind, localhost_default
 
-    if executor not in EXECUTORS:
-        raise ValueError(f"unknown executor {executor!r}; use one of {', '.join(EXECUTORS)}")
     env = ros_env()
-    env["TILT_ROS_EXECUTOR"] = executor  # the nodes' executor (tilt_msgs_py.ros_setup.make_executor)
+    env["TILT_ROS_EXECUTOR"] = executor_kind(executor)  # the nodes' (ros_setup.make_executor)
     localhost_default()  # (ros_env did it already; DDS stays on this host before rclpy.init)
     import rclpy
     from rclpy.context import Context

@@ -71,10 +71,9 @@ DEFAULT_WIDTH = "joint"
 #: the final selection's sweeps over each input's log2 width factor: (half window, step)
 #: in octaves, each around the best so far
 FINE_SWEEPS = ((2.0, 0.25), (0.5, 0.125))
-#: rounds of sweeps at most: FINE_SWEEPS, then FINE_ROUND_SWEEPS again only for the
-#: patterns the last round improved
+#: rounds of FINE_SWEEPS at most, a round after the first only for the patterns the last
+#: round improved
 FINE_ROUNDS = 4
-FINE_ROUND_SWEEPS = ((2.0, 0.25), (0.5, 0.125))
 #: a pattern gets another round only if the last one lowered its MSE by this fraction
 FINE_MIN_GAIN = 0.01
 #: the last sweep of every input: (half window, step) in octaves
@@ -444,9 +443,9 @@ class PatternProblem:
             # improved, until none does (at most FINE_ROUNDS); then one sweep of +-1/8
             # octave at 1/32 for every pattern
             todo = rows
-            for r in range(FINE_ROUNDS):
+            for _ in range(FINE_ROUNDS):
                 before = best_mse.copy()
-                for half, st in (FINE_SWEEPS if r == 0 else FINE_ROUND_SWEEPS):
+                for half, st in FINE_SWEEPS:
                     for i in range(d):
                         consider(sweep(i, half, st, todo), todo)
                 todo = np.flatnonzero(best_mse < before * (1.0 - FINE_MIN_GAIN))
