@@ -14,7 +14,11 @@ timer), ``ndi_controller`` (incremental NDI, the corridor network) and, where na
 * ``embedded``: sim in one process; controller + surrogate in another, one executor
   (``embed_surrogate:=true``);
 * ``inprocess``: sim in one process; the controller calls tilt_surrogate.inverse directly
-  (no surrogate node: the tightest loop).
+  (no surrogate node: the tightest loop);
+* ``null``: as ``three``, but the surrogate process is ``bench/null_surrogate.py``, which
+  answers at once with the request's initial guess: the call's transport floor (not in
+  the default list; that layout's tracking figures mean nothing: the pilot inputs stay at
+  their guesses and the aircraft drifts).
 
 ``--delay 1`` (default): the command answering state k is applied from step k + 1 on, so
 the simulator integrates the next step while the controller (and surrogate) work on the
@@ -94,13 +98,18 @@ def run_layout(layout: str, args, net: Path, tmp: Path, sc) -> dict:
     timeout = args.seconds * 3 + 120
     if layout == "one":
         return run_one_process(args, net, tmp, sc, ns, sim_rep, ctl_rep, timeout)
-    if layout not in ("three", "embedded", "inprocess"):
+    if layout not in ("three", "embedded", "inprocess", "null"):
         raise ValueError(f"unknown layout {layout!r}")
     procs = Processes(tmp / layout, quiet=True)
     try:
         if layout == "three":
             _start(procs, "tilt_surrogate", "surrogate_node", {"network_file": str(net)}, f"{ns}/surrogate",
                    "surrogate_node")
+        elif layout == "null":
+            from tilt_optimizer.app.procs import ros_env
+
+            procs.start("null_surrogate", [sys.executable, str(REPO / "bench" / "null_surrogate.py"), "--ros-args",
+                                           "-r", f"__ns:={ns}/surrogate"], ros_env())
         _start(procs, "tilt_surrogate", "ndi_controller",
                _ctl_params(args, net, ctl_rep, "inprocess" if layout == "inprocess" else "service", ns,
                            embed=layout == "embedded"), ns, "ndi_controller")
@@ -163,7 +172,8 @@ def table(res) -> str:
          "| layout | executor | steps | deadline misses | miss % | surrogate call median | p99 | sim step median | RMS p / q / r |",
          "|---|---|---|---|---|---|---|---|---|"]
     names = {"three": "sim, controller, surrogate: 3 processes", "one": "the same 3 nodes in 1 process (1 executor)",
-             "embedded": "sim | controller + surrogate (1 executor)", "inprocess": "sim | controller, inverse in-process"}
+             "embedded": "sim | controller + surrogate (1 executor)", "inprocess": "sim | controller, inverse in-process",
+             "null": "3 processes, a surrogate that does no work (floor)"}
     for r in res["layouts"]:
         if "error" in r:
             L.append(f"| {names[r['layout']]} | {r['executor']} | failed: {r['error']} | | | | | | |")
@@ -179,6 +189,11 @@ def table(res) -> str:
                  f"{'MET' if t['miss_fraction'] < TARGET_MISS_FRACTION else 'NOT MET'}; surrogate call p99 <= "
                  f"{TARGET_CALL_P99_MS:g} ms -- {t['surrogate_call_ms']['p99']:.3f} ms "
                  f"{'MET' if t['surrogate_call_ms']['p99'] <= TARGET_CALL_P99_MS else 'NOT MET'}")
+    for t in [r for r in res["layouts"] if r["layout"] == "null" and "error" not in r]:
+        L.append("")
+        L.append(f"floor ({t['executor']}): the call through a surrogate that does no work, median "
+                 f"{t['surrogate_call_ms']['median']:.3f} ms, p99 {t['surrogate_call_ms']['p99']:.3f} ms "
+                 f"(its RMS figures mean nothing)")
     return "\n".join(L)
 
 
@@ -186,7 +201,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--rate", type=float, default=200.0, help="control and simulation rate (Hz)")
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds per layout (real time)")
-    ap.add_argument("--layouts", default="three,one,embedded,inprocess", help="comma-separated layouts")
+    ap.add_argument("--layouts", default="three,one,embedded,inprocess",
+                    help="comma-separated layouts: three, one, embedded, inprocess, null (the floor; not by default)")
     ap.add_argument("--reliability", choices=("reliable", "best_effort"), default="reliable")
     ap.add_argument("--delay", type=int, choices=(0, 1), default=1,
                     help="command delay in steps: 1 pipelines the sim step and the controller (default), "
