@@ -155,9 +155,25 @@ def test_fly_through_processes_with_the_true_inverse_needs_no_surrogate(files):
     assert rep["rms_tracking_error"] == {"true_inverse": core.rms_tracking_error()}
 
 
+def test_fly_with_the_surrogate_in_the_controllers_process_gives_the_core_numbers(files):
+    r = _fly_cli(files, "embed", "--processes", "--embed-surrogate", "--only", "--no-record")
+    assert r.returncode == 0, r.stderr[-3000:]
+    rep = json.loads(r.stdout)
+    la = rep["launch"]
+    assert la["nodes"] == ["ndi_controller", "sim_node"] and la["embed_surrogate"] is True
+    assert la["parameters"]["surrogate"] is None and la["parameters"]["controller"]["surrogate"] == "service"
+    assert all(c is not None for c in la["exit_codes"].values())
+    core = ndi.run_loop(ndi.Guidance(scenario_from_dict(SHORT)), ndi.NetworkInverse(RBFNetwork.load(files / "net.json")))
+    assert rep["rms_tracking_error"] == {"network": core.rms_tracking_error()}  # through the service, in-process
+    assert np.array_equal(np.array(rep["per_controller"]["network"]["final_state"]), core.states[STEPS])
+    assert rep["per_controller"]["network"]["surrogate_call_ms"]["n"] >= STEPS
+
+
 def test_fly_process_options_are_checked(files):
     r = _fly_cli(files, "bad1", "--namespace", "/x")
     assert r.returncode == 2 and "--namespace needs --processes" in r.stderr
+    r = _fly_cli(files, "bad3", "--embed-surrogate")
+    assert r.returncode == 2 and "--embed-surrogate needs --processes" in r.stderr
     r = _fly_cli(files, "bad2", "--processes", "--namespace", "/1x")
     assert r.returncode == 2 and "not a valid ROS namespace" in r.stderr
 

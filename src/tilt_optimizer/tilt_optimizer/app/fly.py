@@ -2,7 +2,7 @@
 
     tiltrotor fly conversion --controller network|true|random [--realtime] [--rate HZ]
                              [--out DIR] [--force] [--seed N] [--json] [--only]
-                             [--processes [--namespace NS] [--timeout S]]
+                             [--processes [--embed-surrogate] [--namespace NS] [--timeout S]]
 
 SCENARIO is a name from tilt_surrogate/scenarios/ (``conversion``) or a YAML file.
 The controller flown is ``--controller``'s; unless ``--only`` the other two are flown
@@ -23,6 +23,7 @@ and corridor, control saturation), ``network.json``, ``network_random.json`` and
 ``--processes``: the flown controller goes through sim_node, ndi_controller and
 surrogate_node as processes (app/fly_processes.py; lockstep, bit for bit the in-process
 numbers, unless ``--realtime``), the references in-process; the report adds ``launch``.
+``--embed-surrogate`` puts the surrogate node in the controller's process (two processes).
 
 The core is ROS-free (tilt_surrogate.ndi.run_loop, tilt_model.sim.XV15Sim); the ROS nodes
 (sim_node, ndi_controller) run the same core.
@@ -241,7 +242,7 @@ def fly_through_processes(scenario, args, out: Path, nets: dict, say):
     got = fly_processes(scenario, key, scenario_ref=str(scenario_path(args.scenario).resolve()),
                         network_file=str(Path(net_file).resolve()) if net_file else "", out=out,
                         realtime=args.realtime, namespace=args.namespace, timeout_s=args.timeout,
-                        quiet=args.quiet, executor=args.executor)
+                        quiet=args.quiet, executor=args.executor, embed_surrogate=args.embed_surrogate)
     sim, ctl, hist = got["sim"], got["controller"], got["history"]
     results = {}
     if not args.only:
@@ -321,6 +322,9 @@ def _arguments(p):
                    help="with --processes: the nodes' rclpy executor: events (rclpy.experimental.EventsExecutor, "
                         "the default: fewer deadline misses in bench/bench_loop.py) or single "
                         "(SingleThreadedExecutor); also TILT_ROS_EXECUTOR for ros2 run")
+    p.add_argument("--embed-surrogate", action="store_true",
+                   help="with --processes: run the surrogate node inside the controller's process, on its "
+                        "executor (two processes instead of three: the tightest loop over ROS; docs/loop.md)")
     p.add_argument("--namespace", default=None, help="with --processes: the nodes' ROS namespace "
                    "(default /tilt_<pid>_<n>)")
     p.add_argument("--timeout", type=finite_float("--timeout", 0), default=None, help="with --processes: seconds to wait for "
@@ -339,6 +343,8 @@ def _run(args) -> int:
     out = args.out or Path("runs") / f"fly-{scenario.name}"
     if args.namespace and not args.processes:
         raise ValueError("--namespace needs --processes")
+    if args.embed_surrogate and not args.processes:
+        raise ValueError("--embed-surrogate needs --processes")
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {out} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not args.force:

@@ -144,10 +144,12 @@ def _wait_json(path: Path, procs: Processes, deadline: float, what: str) -> dict
 def fly_processes(scenario, controller: str, *, scenario_ref: str, network_file: str, out: Path,
                   realtime: bool = False, namespace: str | None = None, delay_steps: int = 0,
                   timeout_s: float | None = None, record: bool = True, quiet: bool = False,
-                  executor: str = LOOP_EXECUTOR) -> dict:
+                  executor: str = LOOP_EXECUTOR, embed_surrogate: bool = False) -> dict:
     """Fly ``scenario`` with the three loop nodes as processes, each spinning ``executor``
     ("events": rclpy.experimental.EventsExecutor, the default, measured in bench/bench_loop.py;
-    "single": SingleThreadedExecutor); returns ``{"sim", "controller",
+    "single": SingleThreadedExecutor); ``embed_surrogate``: the surrogate node in the
+    controller's process, on its executor (two processes: the tightest loop over ROS, see
+    docs/loop.md); returns ``{"sim", "controller",
     "launch", "history"}`` (``history``: (t, states, commands) as the launcher's subscriber
     got them, or None). The subscriber is passive (the sim does not wait for it) and the
     loop's writers keep only the newest sample, so under load it can miss states:
@@ -156,13 +158,13 @@ def fly_processes(scenario, controller: str, *, scenario_ref: str, network_file:
     try:
         return _fly(scenario, controller, scenario_ref=scenario_ref, network_file=network_file, out=out,
                     realtime=realtime, namespace=namespace, delay_steps=delay_steps, timeout_s=timeout_s,
-                    record=record, quiet=quiet, executor=executor)
+                    record=record, quiet=quiet, executor=executor, embed_surrogate=embed_surrogate)
     finally:
         restore_signals(old)
 
 
 def _fly(scenario, controller, *, scenario_ref, network_file, out, realtime, namespace, delay_steps, timeout_s,
-         record, quiet, executor) -> dict:
+         record, quiet, executor, embed_surrogate) -> dict:
     from tilt_msgs_py.ros_setup import executor_kind, localhost_default
 
     env = ros_env()
@@ -180,7 +182,7 @@ def _fly(scenario, controller, *, scenario_ref, network_file, out, realtime, nam
     lp = loop_parameters(scenario, scenario_ref=scenario_ref, namespace=ns,
                          mode="realtime" if realtime else "lockstep", inverse=INVERSES[controller],
                          network_file=network_file if controller != "true" else "", command_delay_steps=delay_steps,
-                         report_dir=str(rep_dir))
+                         report_dir=str(rep_dir), embed_surrogate=embed_surrogate)
     steps = lp["sim"]["steps"]
     timeout = timeout_s if timeout_s is not None else 120.0 + (3.0 if realtime else 2.0) * steps / scenario.rate_hz
     t0 = time.perf_counter()
@@ -243,6 +245,7 @@ def _fly(scenario, controller, *, scenario_ref, network_file, out, realtime, nam
             rec.node.destroy_node()
         rclpy.try_shutdown(context=ctx)
     launch = {"mode": "processes", "namespace": ns, "nodes": started, "sim_mode": lp["sim"]["mode"],
+              "embed_surrogate": bool(lp["controller"]["embed_surrogate"]),
               "ros_domain_id": env.get("ROS_DOMAIN_ID"), "discovery_range": env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"),
               "exit_codes": codes, "parameters": {k: lp[k] for k in ("surrogate", "controller", "sim")},
               "node_reports": {"sim": str(rep_dir / "sim.json"), "controller": str(rep_dir / "controller.json")},
