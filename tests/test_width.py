@@ -141,7 +141,7 @@ def test_network_files_round_trip_with_width_method(tmp_path):
         assert back.width_method_ == sc.width_method
         np.testing.assert_array_equal(back.predict(prob.test_points), sc.network.predict(prob.test_points))
         np.testing.assert_allclose(back.predict(prob.test_points), prob.test_truth, atol=1.0)
-        if width in ("multiscale", "joint-multiscale") or sc.width_method == "adaptive/multiscale":
+        if sc.width_method in ("multiscale", "joint-multiscale", "adaptive/multiscale"):
             assert "widths" in data and len(data["widths"]) == back.n_neurons
         np.testing.assert_array_equal(back.jacobian(prob.test_points[:5]), sc.network.jacobian(prob.test_points[:5]))
     # a version 1 file (no width_method) still reads
@@ -151,6 +151,28 @@ def test_network_files_round_trip_with_width_method(tmp_path):
     (tmp_path / "v1.json").write_text(json.dumps(old))
     v1 = RBFNetwork.load(tmp_path / "v1.json")
     assert v1.width_method_ == "fixed" and v1.spread_ == 0.3
+
+
+def test_a_reported_multiscale_network_is_the_better_of_the_dictionary_and_the_joint_selection():
+    # the multi-scale OLS by training error can keep neurons narrower than a space-filling
+    # pattern's spacing; the reported network (optimized pattern and baselines alike) is the
+    # better by validation MSE of that fit and the joint final selection
+    plant = bump3()
+    ms = PatternProblem(plant, 24, (8, 8, 8), n_test=50, network=NetworkSettings.rule(24, 3, width="multiscale"))
+    joint = PatternProblem(plant, 24, (8, 8, 8), n_test=50, network=NetworkSettings.rule(24, 3, width="joint"))
+    kinds = set()
+    for seed in range(6):
+        pat = pattern_of(ms, seed)
+        sc = ms.score(pat)
+        Y, _ = ms._samples(pat.reshape(1, 24, 3))
+        plain = ms._validation_mse(ms._fit((pat.reshape(1, 24, 3) - ms.lower) / ms.span, Y, ms.network.spread,
+                                           multiscale=True))[0]
+        j = joint.score(pat).mse
+        assert sc.mse == pytest.approx(min(plain, j), rel=1e-9, abs=1e-15)
+        assert sc.width_method == ("multiscale" if plain < j else "multiscale/joint")
+        kinds.add(sc.width_method)
+        assert ms.fitness(pat[None])[0] == pytest.approx(plain, rel=1e-12)  # the fitness keeps the dictionary
+    assert kinds == {"multiscale", "multiscale/joint"}  # both happen on these patterns
 
 
 def test_jacobian_of_anisotropic_and_multiscale_networks_matches_differences():

@@ -131,7 +131,10 @@ def test_network_message_of_a_multiscale_network_has_finite_widths():
     case = get_case("bump3")
     _, problem = make_problem(case, case.plant(), 16, "joint-multiscale")
     rng = np.random.default_rng(0)
-    sc = problem.score(problem.random_patterns(1, rng)[0])
+    # the reported network is the better of the multi-scale one and the joint one: take a
+    # pattern whose multi-scale network won
+    scores = (problem.score(p) for p in problem.random_patterns(12, rng))
+    sc = next(s for s in scores if s.width_method == "joint-multiscale")
     d = sc.network.to_dict()
     assert "widths" in d
     f = cv.network_fields(sc.network, "x")

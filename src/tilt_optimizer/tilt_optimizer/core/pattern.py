@@ -32,7 +32,13 @@ default):
   finer.
 * ``"rule"``: the fixed spread N^(-1/d) (or the case's), the paper-exact comparison.
 * ``"multiscale"``: OLS forward selection over a dictionary of every sample at the spreads
-  ``spread_factors`` x the rule (one width per neuron).
+  ``spread_factors`` x the rule (one width per neuron). With it, "joint-multiscale" and
+  "adaptive", a reported network is the better (validation MSE) of the multi-scale one and
+  the joint final selection, for every pattern alike ("multiscale/joint" etc. where the
+  latter won).
+
+The settings (``NetworkSettings``, the width methods, the final selection's constants) are
+in :mod:`tilt_optimizer.core.network_settings`, re-exported here.
 
 Validation set: the tensor grid of the case where it is small, else (``validation="auto"``
 and more than ``n_validation`` grid points, or ``validation="sobol"``) a fixed scrambled
@@ -42,7 +48,6 @@ linearly with d. The grid path uses the Gaussian's separability.
 from __future__ import annotations
 
 import copy
-import math
 import warnings
 from dataclasses import dataclass
 
@@ -51,103 +56,23 @@ from scipy.stats import qmc
 
 from tilt_model.plant import Plant, PlantError
 from tilt_surrogate.batch import merge_fits, put_fits
-from tilt_surrogate.rbf import (
-    RBFNetwork,
-    default_max_neurons,
-    default_spread,
-    fit_batch,
-    predict_batch,
-    predict_grid_batch,
+from tilt_surrogate.rbf import RBFNetwork, fit_batch, predict_batch, predict_grid_batch
+
+from .network_settings import (  # noqa: F401 - re-exported: the settings belong to this problem
+    CARRIED,
+    DEFAULT_SPREAD_FACTORS,
+    DEFAULT_WIDTH,
+    FINE_MIN_GAIN,
+    FINE_POLISH,
+    FINE_ROUNDS,
+    FINE_SWEEPS,
+    JOINT_SPREAD_FACTORS,
+    MULTI_SCALE,
+    WIDTH_METHODS,
+    NetworkSettings,
 )
 
 __all__ = ["NetworkSettings", "PatternProblem", "PatternScore", "WIDTH_METHODS", "DEFAULT_WIDTH"]
-
-#: the width methods (NetworkSettings.width); see the module docstring
-WIDTH_METHODS = ("joint", "search", "rule", "multiscale", "joint-multiscale", "adaptive")
-#: width methods whose particles carry learned widths
-CARRIED = ("joint", "joint-multiscale", "adaptive")
-#: the default, chosen by the study in docs/method.md
-DEFAULT_WIDTH = "joint"
-#: the final selection's sweeps over each input's log2 width factor: (half window, step)
-#: in octaves, each around the best so far
-FINE_SWEEPS = ((2.0, 0.25), (0.5, 0.125))
-#: rounds of FINE_SWEEPS at most, a round after the first only for the patterns the last
-#: round improved
-FINE_ROUNDS = 4
-#: a pattern gets another round only if the last one lowered its MSE by this fraction
-FINE_MIN_GAIN = 0.01
-#: the last sweep of every input: (half window, step) in octaves
-FINE_POLISH = (0.125, 0.03125)
-#: the multi-scale dictionary's spreads, as factors of the rule spread
-DEFAULT_SPREAD_FACTORS = (0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0)
-#: "joint-multiscale": the dictionary's spreads as factors of the carried (learned) widths
-JOINT_SPREAD_FACTORS = (0.125, 0.25, 0.5, 1.0)
-
-
-@dataclass(frozen=True)
-class NetworkSettings:
-    """The network used for every method compared at one N (fixed before any result).
-
-    ``spread`` is the rule's spread (N^(-1/d), or the case's); ``width`` says how each
-    pattern's spread is chosen around it (``WIDTH_METHODS``): with "joint" and "search"
-    the spread ranges over ``spread * spread_range`` (factors, default 1/8 to 32),
-    "search" with ``n_spreads`` candidates in its coarse pass; "multiscale" uses
-    ``spread * spread_factors`` as its dictionary; "rule" keeps ``spread``.
-    """
-
-    spread: float
-    max_neurons: int
-    method: str = "ols"
-    mse_goal: float = 0.0
-    width: str = DEFAULT_WIDTH
-    spread_range: tuple = (0.125, 32.0)
-    n_spreads: int = 9
-    spread_factors: tuple = DEFAULT_SPREAD_FACTORS
-    anisotropic: bool = True
-
-    def __post_init__(self):
-        if self.width not in WIDTH_METHODS:
-            raise ValueError(f"unknown width method {self.width!r}; use one of {', '.join(WIDTH_METHODS)}")
-        lo, hi = (float(v) for v in self.spread_range)
-        if not (0 < lo <= 1 <= hi and math.isfinite(hi)):
-            raise ValueError(f"spread_range must be factors lo <= 1 <= hi around the rule, got {self.spread_range}")
-        if int(self.n_spreads) < 2:
-            raise ValueError("n_spreads must be at least 2")
-        if not (self.spread > 0 and math.isfinite(self.spread)):
-            raise ValueError(f"spread must be positive and finite, got {self.spread}")
-
-    @classmethod
-    def rule(cls, n_samples: int, n_inputs: int, *, spread: float | None = None,
-             max_neurons: int | None = None, method: str = "ols", width: str = "rule",
-             **options) -> "NetworkSettings":
-        """The suite's documented rule: spread N^(-1/d), N - 1 neurons (docs/method.md).
-
-        ``width`` defaults to "rule" here (this constructor's meaning since version 1, and
-        what callers that treat a particle as a bare pattern need); pass
-        ``width=DEFAULT_WIDTH`` (or another of ``WIDTH_METHODS``) for learned widths, which
-        is what ``PatternProblem(network=None)`` uses. ``options`` as the constructor."""
-        return cls(
-            spread=float(spread) if spread is not None else default_spread(n_samples, n_inputs),
-            max_neurons=int(max_neurons) if max_neurons is not None else default_max_neurons(n_samples),
-            method=method, width=width, **options,
-        )
-
-    @property
-    def log2_range(self) -> tuple[float, float]:
-        return (math.log2(self.spread_range[0]), math.log2(self.spread_range[1]))
-
-    def as_dict(self) -> dict:
-        out = {"spread": self.spread, "max_neurons": self.max_neurons, "method": self.method,
-               "mse_goal": self.mse_goal, "width_method": self.width}
-        if self.width in ("joint", "search"):
-            out["spread_range"] = [float(v) for v in self.spread_range]
-        if self.width == "search":
-            out["n_spreads"] = int(self.n_spreads)
-        if self.width == "multiscale":
-            out["spread_factors"] = [float(v) for v in self.spread_factors]
-        if self.width in ("joint", "search"):
-            out["anisotropic"] = bool(self.anisotropic)
-        return out
 
 
 @dataclass
@@ -462,31 +387,38 @@ class PatternProblem:
         ``final``: the selection for a reported network (finer search, the carried spread
         as a candidate). Returns ``(groups, Y, ok)``; ``groups`` is a list of
         ``(index, fit, chosen log2 factors (n, d) or None, width method)``, one per kind
-        of network (two for "adaptive", else one) covering all P patterns.
+        of network (up to two for the multi-scale methods' final selection and for
+        "adaptive", else one) covering all P patterns.
         """
         Y, ok = self._samples(patterns)
         Z = (patterns - self.lower) / self.span
         P = Z.shape[0]
         everyone = np.arange(P)
         wm = self.width_method
+        if wm in MULTI_SCALE and final:
+            # both selections for every pattern, the better one (validation MSE) reported: the
+            # joint search against the coarse multi-scale search around the carried widths, or
+            # multiscale's fixed dictionary (a multi-scale OLS by training error can keep
+            # neurons far narrower than a space-filling pattern's spacing: docs/cases.md)
+            fj, Lj, mj = self._search(Z, Y, fine=True, extra=spreads, ms=False)
+            if wm == "multiscale":
+                fm, Lm = self._fit(Z, Y, self.network.spread, multiscale=True), None
+                mm = self._validation_mse(fm)
+            else:
+                fm, Lm, mm = self._search(Z, Y, fine=False, extra=spreads, ms=True)
+            multi = mm < mj
+            kinds = ("adaptive/joint", "adaptive/multiscale") if wm == "adaptive" else (f"{wm}/joint", wm)
+            groups = []
+            for sel, fit, L, kind in ((~multi, fj, Lj, kinds[0]), (multi, fm, Lm, kinds[1])):
+                idx = np.flatnonzero(sel)
+                if idx.size:
+                    groups.append((idx, fit.take(idx), None if L is None else L[idx], kind))
+            return groups, Y, ok
         if wm == "multiscale":
             return [(everyone, self._fit(Z, Y, self.network.spread, multiscale=True), None, wm)], Y, ok
         if wm == "search" or (wm == "joint" and final):
             fit, chosen, _ = self._search(Z, Y, fine=final, extra=spreads if final else None, ms=False)
             return [(everyone, fit, chosen, wm)], Y, ok
-        if wm == "joint-multiscale" and final:  # the coarse search (multi-scale fits cost S times more)
-            fit, chosen, _ = self._search(Z, Y, fine=False, extra=spreads, ms=True)
-            return [(everyone, fit, chosen, wm)], Y, ok
-        if wm == "adaptive" and final:  # both selections for every pattern; the better one is reported
-            fj, Lj, mj = self._search(Z, Y, fine=True, extra=spreads, ms=False)
-            fm, Lm, mm = self._search(Z, Y, fine=False, extra=spreads, ms=True)
-            multi = mm < mj
-            groups = []
-            for sel, fit, L, kind in ((~multi, fj, Lj, "adaptive/joint"), (multi, fm, Lm, "adaptive/multiscale")):
-                idx = np.flatnonzero(sel)
-                if idx.size:
-                    groups.append((idx, fit.take(idx), L[idx], kind))
-            return groups, Y, ok
         if wm in CARRIED:
             if spreads is None:  # a bare pattern: the rule's spread
                 spreads = np.full(P, self.network.spread)
