@@ -52,6 +52,7 @@ for _pkg in ("tilt_model", "tilt_msgs_py", "tilt_optimizer", "tilt_surrogate"):
     if _p not in sys.path:
         sys.path.append(_p)
 
+LAYOUTS = ("three", "one", "embedded", "inprocess", "null")
 TARGET_MISS_FRACTION = 0.005
 TARGET_CALL_P99_MS = 1.0
 
@@ -216,6 +217,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     from tilt_msgs_py.ros_setup import EXECUTORS
 
+    layouts = [x.strip() for x in args.layouts.split(",") if x.strip()]
+    if not layouts or any(x not in LAYOUTS for x in layouts):
+        ap.error(f"--layouts: a comma-separated list of {', '.join(LAYOUTS)}")
     executors = [x.strip() for x in args.executors.split(",") if x.strip()]
     if not executors or any(x not in EXECUTORS for x in executors):
         ap.error(f"--executors: a comma-separated list of {', '.join(EXECUTORS)}")
@@ -242,7 +246,7 @@ def main(argv=None) -> int:
                       f"{os.environ['RMW_IMPLEMENTATION']}, load average {os.getloadavg()[0]:.2f} at start",
            "rate_hz": args.rate, "seconds": args.seconds, "reliability": args.reliability,
            "command_delay_steps": args.delay, "layouts": []}
-    for layout in [x.strip() for x in args.layouts.split(",") if x.strip()]:
+    for layout in layouts:
         for executor in executors:
             print(f"layout {layout}, executor {executor} ...", file=sys.stderr)
             os.environ["TILT_ROS_EXECUTOR"] = executor  # the node processes' (ros_setup.make_executor)
