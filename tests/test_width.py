@@ -171,6 +171,10 @@ def test_a_reported_multiscale_network_is_the_better_of_the_dictionary_and_the_j
         assert sc.mse == pytest.approx(min(plain, j), rel=1e-9, abs=1e-15)
         assert sc.width_method == ("multiscale" if plain < j else "multiscale/joint")
         kinds.add(sc.width_method)
+        training = sc.network.to_dict()["training"]
+        # the file says which network it is: a joint one carries no dictionary, a multi-scale one does
+        assert (training.get("spread_factors") is not None) == (sc.width_method == "multiscale")
+        assert ("widths" in sc.network.to_dict()) == (sc.width_method == "multiscale")
         assert ms.fitness(pat[None])[0] == pytest.approx(plain, rel=1e-12)  # the fitness keeps the dictionary
     assert kinds == {"multiscale", "multiscale/joint"}  # both happen on these patterns
 

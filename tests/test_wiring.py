@@ -134,7 +134,8 @@ def test_network_message_of_a_multiscale_network_has_finite_widths():
     # the reported network is the better of the multi-scale one and the joint one: take a
     # pattern whose multi-scale network won
     scores = (problem.score(p) for p in problem.random_patterns(12, rng))
-    sc = next(s for s in scores if s.width_method == "joint-multiscale")
+    sc = next((s for s in scores if s.width_method == "joint-multiscale"), None)
+    assert sc is not None, "no pattern's multi-scale network beat its joint one"
     d = sc.network.to_dict()
     assert "widths" in d
     f = cv.network_fields(sc.network, "x")

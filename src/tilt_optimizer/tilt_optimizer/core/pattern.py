@@ -479,6 +479,10 @@ class PatternProblem:
         _, fit, chosen, wm = groups[0]
         multi = wm in ("multiscale", "joint-multiscale", "adaptive/multiscale")
         settings = self.network.as_dict()
+        if wm.endswith("/joint"):  # a multi-scale method's pattern where the joint selection won
+            settings.pop("spread_factors", None)
+            settings.update(spread_range=[float(v) for v in self.network.spread_range],
+                            anisotropic=bool(self.network.anisotropic))
         iso = chosen is not None and np.ptp(chosen[0]) == 0 and not multi
         if chosen is not None and iso:  # one spread: written as such, no per-input factors
             settings["spread"] = float(self.network.spread * 2.0 ** chosen[0, 0])

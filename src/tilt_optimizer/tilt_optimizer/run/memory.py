@@ -19,9 +19,10 @@ The estimate follows the arrays the run holds at its peak (8-byte floats through
 Q is the larger of the particles and the random draws. Width selection (``width``,
 ``tilt_optimizer.core.pattern``) multiplies the networks trained at once: the final
 selection of the reported networks trains 34 candidates per pattern (the quarter-octave
-search plus the carried widths; 10 for joint-multiscale, 1 for rule and multiscale), the
-in-fitness search 9 per particle, and a multi-scale dictionary holds 9N (multiscale) or
-4N (joint-multiscale, adaptive) candidate neurons instead of N. The estimate is an upper bound of
+search plus the carried widths; 1 for rule), and for the multi-scale methods also their
+multi-scale candidates (1 for multiscale, 10 for joint-multiscale and adaptive), each
+with a dictionary of 9N (multiscale) or 4N (joint-multiscale, adaptive) candidate neurons
+instead of N; the in-fitness search trains 9 per particle. The estimate is an upper bound of
 the measured peak (tracemalloc) within a small factor; tests/test_cli_defects.py measures
 it.
 """
@@ -48,12 +49,16 @@ def estimate_run_bytes(*, samples: int, particles: int, input_dim: int, output_d
     G0 = float(int(grid_shape[0])) if len(grid_shape) else 1.0
     T = float(n_test)
 
-    final = {"rule": 1, "multiscale": 1, "joint-multiscale": 10}.get(width, 34)
+    final = 1 if width == "rule" else 34  # joint-width candidates of the final selection
+    final_ms = {"multiscale": 1, "joint-multiscale": 10, "adaptive": 10}.get(width, 0)  # multi-scale ones
     in_fitness = 9 if width == "search" else 1
     dictionary = {"multiscale": 9, "joint-multiscale": 4, "adaptive": 4}.get(width, 1)
 
-    def fit(Q):
+    def fit(Q, dictionary=dictionary):
         return 8 * Q * N * N * dictionary + 4 * Q * N * (d + k)
+
+    def final_fit(Q):  # the reported networks' selection (pattern._train, final)
+        return max(fit(Q * final, 1), fit(Q * final_ms) if final_ms else 0.0)
 
     def grid(Q):
         return 3 * Q * G * k + 2 * Q * M * (G / G0) * k
@@ -61,8 +66,8 @@ def estimate_run_bytes(*, samples: int, particles: int, input_dim: int, output_d
     def test(Q):
         return 4 * Q * T * M + 2 * Q * T * k
 
-    swarm = max(fit(P * in_fitness), grid(P * in_fitness), fit(final))
-    draws = (max(fit(random_draws * final), grid(random_draws * final), test(random_draws)) if random_draws
+    swarm = max(fit(P * in_fitness), grid(P * in_fitness), final_fit(1))
+    draws = (max(final_fit(random_draws), grid(random_draws * final), test(random_draws)) if random_draws
              else 0.0)
     kept = G * (2 * d + 2 * k) + T * (d + k) + 16 * P * N * d + 2 * float(generations) * N * d + 16 * generations
     plant = PLANT_BYTES_PER_POINT * max(G, T, P * N, random_draws * N)
