@@ -179,6 +179,36 @@ def test_a_reported_multiscale_network_is_the_better_of_the_dictionary_and_the_j
     assert kinds == {"multiscale", "multiscale/joint"}  # both happen on these patterns
 
 
+def test_multiscale_neurons_are_never_narrower_than_their_samples_gap():
+    # a space-filling pattern on a field with a narrow bump: the OLS by training error takes
+    # neurons far narrower than the spacing (each fits one sample); the guard refuses them
+    from tilt_model.plants import get_plant
+    from tilt_surrogate.batch import _sqdist, fit_batch, predict_batch
+
+    plant = get_plant("bump3")
+    Z = qmc.LatinHypercube(d=3, seed=3).random(60)
+    Y = plant.evaluate(Z).reshape(60, 1)
+    V = qmc.Sobol(d=3, seed=5).random(2048)
+    truth = plant.evaluate(V).reshape(-1, 1)
+    D2 = _sqdist(Z[None], Z[None])[0]
+    np.fill_diagonal(D2, np.inf)
+    gap = np.sqrt(D2.min(axis=1))
+    out = {}
+    for ratio in (0.0, 1.0):
+        f = fit_batch(Z[None], Y[None], spread=60 ** (-1 / 3), max_neurons=59,
+                      spread_factors=(0.125, 0.25, 0.5, 1, 2, 4, 8, 16, 32), min_width_ratio=ratio)
+        centres = f.centers[0][f.active[0]]
+        sample = [int(np.flatnonzero(np.all(Z == c, axis=1))[0]) for c in centres]
+        out[ratio] = (f.width_of(0) / gap[sample], float(np.mean((predict_batch(f, V)[0] - truth) ** 2)))
+    assert out[1.0][0].min() >= 1.0 and out[0.0][0].min() < 0.5  # the guard holds; without it, spikes
+    assert out[1.0][1] < 0.1 * out[0.0][1]  # and the fit between the samples is far better
+    net = RBFNetwork(spread=0.3, max_neurons=20, spread_factors=(0.25, 1.0, 4.0)).fit(Z, Y[:, 0])
+    d = net.to_dict()
+    assert d["training"]["min_width_ratio"] == 1.0 and net.get_params()["min_width_ratio"] == 1.0
+    del d["training"]["min_width_ratio"]  # a file from before the guard: trained without it
+    assert RBFNetwork.from_dict(d).min_width_ratio == 0.0
+
+
 def test_jacobian_of_anisotropic_and_multiscale_networks_matches_differences():
     plant = smooth_plant()
     for width in ("joint", "multiscale", "joint-multiscale"):

@@ -151,6 +151,11 @@ def _design(a: np.ndarray, centers: np.ndarray, width) -> np.ndarray:
     return np.exp(d2, out=d2)
 
 
+#: a multi-scale network's neurons are at least this many times as wide (Gaussian sigma)
+#: as the distance from their sample to its nearest other sample (fit_batch); 0 disables
+MIN_WIDTH_RATIO = 1.0
+
+
 def fit_batch(
     Z: np.ndarray,
     Y: np.ndarray,
@@ -163,6 +168,7 @@ def fit_batch(
     tie_tol: float = 1e-7,
     spread_factors=None,
     input_scale=None,
+    min_width_ratio: float = MIN_WIDTH_RATIO,
 ) -> BatchFit:
     """Train P networks at once on normalized inputs ``Z[P, N, d]``, targets ``Y[P, N, k]``.
 
@@ -178,6 +184,11 @@ def fit_batch(
     every sample at every spread ``spread * factor``, and the forward selection picks from
     that dictionary (N * S candidates), so a local feature can get a narrow neuron and the
     smooth part wide ones; the result's ``width`` is then one per neuron slot ``(P, M)``.
+    ``min_width_ratio`` (multi-scale only): a candidate whose width (sigma) is below that
+    many times the distance from its sample to the nearest other sample is never chosen,
+    so no neuron fits one sample alone (the OLS by training error would take such spikes
+    on a space-filling pattern, and they wreck the fit between samples: docs/method.md,
+    session 6); 0 keeps every candidate.
 
     ``input_scale`` ``(d,)`` or ``(P, d)``: anisotropic widths, the width along input i
     being the spread's width times ``input_scale[i]``.
@@ -246,6 +257,12 @@ def fit_batch(
     Q = np.zeros((P, N, M + 1))
     Q[:, :, 0] = q0
     floor = rel_tol * norm0  # a column keeping less of its norm is never chosen; +inf once chosen
+    if cand_width is not None and min_width_ratio > 0:  # no neuron narrower than its sample's gap
+        D2 = _sqdist(Zk, Zk)
+        D2[:, np.arange(N), np.arange(N)] = np.inf
+        gap = np.sqrt(np.min(D2, axis=2))  # (P, N): to the nearest other sample, scaled inputs
+        floor = np.where(cand_width < min_width_ratio * np.repeat(gap, cand_width.shape[1] // N, axis=1),
+                         np.inf, floor)
     sel = np.zeros((P, M), dtype=int)
     active = np.zeros((P, M), dtype=bool)
     add = np.add.reduce  # np.sum / np.mean without their Python wrappers (the same sums)

@@ -44,6 +44,7 @@ import numpy as np
 
 from .batch import (  # noqa: F401  (re-exported: the batch API is part of this module's)
     _LN2x2_SQRT,
+    MIN_WIDTH_RATIO,
     BatchFit,
     _design,
     _sqdist,
@@ -108,6 +109,10 @@ class RBFNetwork:
     spread_factors : sequence of float or None
         A multi-scale network: OLS picks from every sample at every ``spread * factor``
         (each neuron then has its own width). None: one width for every neuron.
+    min_width_ratio : float
+        Multi-scale only: no neuron narrower (Gaussian sigma) than this many times the
+        distance from its sample to the nearest other sample (``batch.MIN_WIDTH_RATIO``,
+        1; 0 keeps every candidate, as before session 6).
 
     After ``fit`` (or ``load``), ``width_method_`` says how the width was chosen ("rule":
     N^(-1/d); "fixed": a spread given by the caller; "multiscale"; or whatever a caller
@@ -117,17 +122,20 @@ class RBFNetwork:
     """
 
     def __init__(self, spread: float | None = None, max_neurons: int | None = None,
-                 mse_goal: float = 0.0, method: str = "ols", spread_factors=None):
+                 mse_goal: float = 0.0, method: str = "ols", spread_factors=None,
+                 min_width_ratio: float = MIN_WIDTH_RATIO):
         self.spread = spread
         self.max_neurons = max_neurons
         self.mse_goal = mse_goal
         self.method = method
         self.spread_factors = spread_factors
+        self.min_width_ratio = min_width_ratio
 
     # -- training ---------------------------------------------------------------------
     def get_params(self) -> dict:
         return {"spread": self.spread, "max_neurons": self.max_neurons,
-                "mse_goal": self.mse_goal, "method": self.method, "spread_factors": self.spread_factors}
+                "mse_goal": self.mse_goal, "method": self.method, "spread_factors": self.spread_factors,
+                "min_width_ratio": self.min_width_ratio}
 
     @property
     def spreads_(self):
@@ -176,7 +184,8 @@ class RBFNetwork:
         self.max_neurons_ = int(self.max_neurons if self.max_neurons is not None else default_max_neurons(n))
         Z = self._normalize(X)
         fit = fit_batch(Z[None], Y[None], spread=self.spread_, max_neurons=min(self.max_neurons_, n),
-                        mse_goal=self.mse_goal, method=self.method, spread_factors=self.spread_factors)
+                        mse_goal=self.mse_goal, method=self.method, spread_factors=self.spread_factors,
+                        min_width_ratio=float(self.min_width_ratio))
         self._set_from_batch(fit, 0)
         self.width_method_ = ("multiscale" if self.spread_factors is not None
                               else "rule" if self.spread is None else "fixed")
@@ -308,7 +317,8 @@ class RBFNetwork:
                          "mse_goal": self.mse_goal, "train_mse": self.train_mse_,
                          "width_method": getattr(self, "width_method_", "fixed"),
                          "spread_factors": (None if self.spread_factors is None
-                                            else [float(v) for v in np.ravel(self.spread_factors)])},
+                                            else [float(v) for v in np.ravel(self.spread_factors)]),
+                         "min_width_ratio": float(self.min_width_ratio)},
             **({"width": float(self.width_)} if np.ndim(self.width_) == 0
                else {"widths": [float(v) for v in self.width_]}),
             **({} if getattr(self, "input_scale_", None) is None
@@ -332,7 +342,8 @@ class RBFNetwork:
         try:
             tr = data["training"]
             net = cls(spread=tr["spread"], max_neurons=tr["max_neurons"], mse_goal=tr.get("mse_goal", 0.0),
-                      method=tr.get("method", "ols"), spread_factors=tr.get("spread_factors"))
+                      method=tr.get("method", "ols"), spread_factors=tr.get("spread_factors"),
+                      min_width_ratio=float(tr.get("min_width_ratio", 0.0)))  # older files: none
             # version 1 files did not say how the width was chosen
             net.width_method_ = str(tr.get("width_method", "fixed"))
             ins, outs = data["inputs"], data["outputs"]
