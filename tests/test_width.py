@@ -205,8 +205,21 @@ def test_multiscale_neurons_are_never_narrower_than_their_samples_gap():
     net = RBFNetwork(spread=0.3, max_neurons=20, spread_factors=(0.25, 1.0, 4.0)).fit(Z, Y[:, 0])
     d = net.to_dict()
     assert d["training"]["min_width_ratio"] == 1.0 and net.get_params()["min_width_ratio"] == 1.0
+    for bad in (-1.0, float("nan")):
+        with pytest.raises(NetworkFileError, match="min_width_ratio"):
+            RBFNetwork.from_dict(dict(d, training=dict(d["training"], min_width_ratio=bad)))
+    with pytest.raises(ValueError, match="min_width_ratio must be finite"):
+        fit_batch(Z[None], Y[None], spread=0.3, spread_factors=(0.5, 1.0), min_width_ratio=float("inf"))
     del d["training"]["min_width_ratio"]  # a file from before the guard: trained without it
     assert RBFNetwork.from_dict(d).min_width_ratio == 0.0
+    # with per-input widths the gap is measured where the design is: the inputs over input_scale
+    scale = np.array([3.0, 1.0, 0.5])
+    f = fit_batch(Z[None], Y[None], spread=0.3, max_neurons=30, spread_factors=(0.125, 0.5, 2.0), input_scale=scale)
+    D2s = _sqdist((Z / scale)[None], (Z / scale)[None])[0]
+    np.fill_diagonal(D2s, np.inf)
+    centres = f.centers[0][f.active[0]]
+    sample = [int(np.flatnonzero(np.all(Z == c, axis=1))[0]) for c in centres]
+    assert np.all(f.width_of(0) >= np.sqrt(D2s.min(axis=1))[sample])
 
 
 def test_jacobian_of_anisotropic_and_multiscale_networks_matches_differences():

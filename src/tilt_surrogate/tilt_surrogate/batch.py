@@ -184,8 +184,9 @@ def fit_batch(
     every sample at every spread ``spread * factor``, and the forward selection picks from
     that dictionary (N * S candidates), so a local feature can get a narrow neuron and the
     smooth part wide ones; the result's ``width`` is then one per neuron slot ``(P, M)``.
-    ``min_width_ratio`` (multi-scale only): a candidate whose width (sigma) is below that
-    many times the distance from its sample to the nearest other sample is never chosen,
+    ``min_width_ratio`` (multi-scale only; finite, >= 0): a candidate whose width (sigma) is
+    below that many times the distance from its sample to the nearest other sample (in the
+    inputs as the design sees them: normalized, divided by ``input_scale``) is never chosen,
     so no neuron fits one sample alone (the OLS by training error would take such spikes
     on a space-filling pattern, and they wreck the fit between samples: docs/method.md,
     session 6); 0 keeps every candidate.
@@ -257,6 +258,8 @@ def fit_batch(
     Q = np.zeros((P, N, M + 1))
     Q[:, :, 0] = q0
     floor = rel_tol * norm0  # a column keeping less of its norm is never chosen; +inf once chosen
+    if not (math.isfinite(min_width_ratio) and min_width_ratio >= 0):
+        raise ValueError(f"min_width_ratio must be finite and >= 0, got {min_width_ratio}")
     if cand_width is not None and min_width_ratio > 0:  # no neuron narrower than its sample's gap
         D2 = _sqdist(Zk, Zk)
         D2[:, np.arange(N), np.arange(N)] = np.inf

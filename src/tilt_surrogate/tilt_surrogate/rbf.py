@@ -205,7 +205,8 @@ class RBFNetwork:
                    input_names, output_names, input_units=None, output_units=None) -> "RBFNetwork":
         """The p-th network of a :class:`BatchFit` as an :class:`RBFNetwork`."""
         net = cls(**{k: settings.get(k) for k in ("spread", "max_neurons", "spread_factors")},
-                  mse_goal=settings.get("mse_goal", 0.0), method=settings.get("method", "ols"))
+                  mse_goal=settings.get("mse_goal", 0.0), method=settings.get("method", "ols"),
+                  min_width_ratio=settings.get("min_width_ratio", MIN_WIDTH_RATIO))
         net.width_method_ = str(settings.get("width_method", "fixed"))
         net.lower_ = np.asarray(lower, dtype=float).copy()
         net.upper_ = np.asarray(upper, dtype=float).copy()
@@ -400,6 +401,8 @@ class RBFNetwork:
                                    f"{WIDTH_RANGE[0]:g}..{WIDTH_RANGE[1]:g} (normalized units)")
         if not (math.isfinite(net.spread_) and net.spread_ > 0):
             raise NetworkFileError(f"{source} has a non-finite or non-positive training spread")
+        if not (math.isfinite(net.min_width_ratio) and net.min_width_ratio >= 0):
+            raise NetworkFileError(f"{source} has min_width_ratio {net.min_width_ratio:g} (must be finite and >= 0)")
         for arr in (net.centers_, net.weights_, net.bias_):
             if not np.all(np.isfinite(arr)):
                 raise NetworkFileError(f"{source} holds NaN or infinite parameters")
