@@ -99,7 +99,7 @@ def run_layout(layout: str, args, net: Path, tmp: Path, sc) -> dict:
     timeout = args.seconds * 3 + 120
     if layout == "one":
         return run_one_process(args, net, tmp, sc, ns, sim_rep, ctl_rep, timeout)
-    if layout not in ("three", "embedded", "inprocess", "null"):
+    if layout not in LAYOUTS:
         raise ValueError(f"unknown layout {layout!r}")
     procs = Processes(tmp / layout, quiet=True)
     try:

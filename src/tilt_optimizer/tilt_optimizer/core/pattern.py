@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import copy
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.stats import qmc
@@ -478,11 +478,8 @@ class PatternProblem:
             raise PlantError("the plant could not evaluate every sample of this pattern")
         _, fit, chosen, wm = groups[0]
         multi = wm in ("multiscale", "joint-multiscale", "adaptive/multiscale")
-        settings = self.network.as_dict()
-        if wm.endswith("/joint"):  # a multi-scale method's pattern where the joint selection won
-            settings.pop("spread_factors", None)
-            settings.update(spread_range=[float(v) for v in self.network.spread_range],
-                            anisotropic=bool(self.network.anisotropic))
+        # a multi-scale method's pattern where the joint selection won is a joint network
+        settings = (replace(self.network, width="joint") if wm.endswith("/joint") else self.network).as_dict()
         iso = chosen is not None and np.ptp(chosen[0]) == 0 and not multi
         if chosen is not None and iso:  # one spread: written as such, no per-input factors
             settings["spread"] = float(self.network.spread * 2.0 ** chosen[0, 0])
