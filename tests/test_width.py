@@ -279,3 +279,27 @@ def test_adaptive_mode_coordinate_picks_the_network_kind():
     assert f[0] == kinds["joint"].fitness(x[:1, :-1])[0]
     assert f[1] == kinds["joint-multiscale"].fitness(x[1:, :-1])[0]
     assert f[0] != f[1]
+
+
+def test_forward_selection_is_not_decided_by_rounding():
+    # At the last step of an interpolating fit every remaining candidate removes the whole
+    # residual, and their computed gains differ by rounding alone: a change of the targets
+    # in the 14th digit must not change a single choice (with the multi-scale dictionary it
+    # changed 15-24 % of the networks, and their validation MSE by up to 38 %, before the
+    # ties were judged against the targets' energy: batch.TIE_ENERGY_FRACTION)
+    from tilt_model.plants import get_plant
+    from tilt_surrogate.batch import fit_batch, predict_batch
+
+    plant = get_plant("bump3")
+    rng = np.random.default_rng(11)
+    Z = rng.uniform(size=(16, 60, 3))
+    Y = plant.evaluate(Z.reshape(-1, 3)).reshape(16, 60, 1)
+    V = qmc.Sobol(d=3, seed=5).random(1024)
+    scale = 2.0 ** rng.uniform(-1.0, 1.5, size=(16, 3))
+    for factors in (None, (0.125, 0.25, 0.5, 1.0)):
+        a = fit_batch(Z, Y, spread=0.26, max_neurons=59, spread_factors=factors, input_scale=scale)
+        b = fit_batch(Z, Y * (1.0 + 1e-14), spread=0.26, max_neurons=59, spread_factors=factors, input_scale=scale)
+        assert np.array_equal(a.active, b.active) and np.array_equal(a.centers, b.centers)
+        assert np.array_equal(np.asarray(a.width), np.asarray(b.width))
+        pa, pb = predict_batch(a, V), predict_batch(b, V)
+        assert np.allclose(pa, pb, rtol=0, atol=1e-9 * np.abs(pa).max())

@@ -169,6 +169,19 @@ def test_method_study_pairs_seeds_and_tests_against_dpsork(capsys):
     assert "each method once" in capsys.readouterr().err
 
 
+def test_method_study_refuses_a_full_output_folder_before_running(tmp_path, capsys, monkeypatch):
+    from tilt_optimizer.run import study_methods
+
+    def must_not_run(*a, **k):
+        raise AssertionError("the study ran before its output folder was checked")
+
+    monkeypatch.setattr(study_methods, "run_method_study", must_not_run)
+    (tmp_path / "old.txt").write_text("an earlier result")
+    assert main(["study", "--methods", "dpsork", "--seeds", "2", "peaks20", "--out", str(tmp_path)]) == 2
+    assert "already holds files" in capsys.readouterr().err
+    assert (tmp_path / "old.txt").read_text() == "an earlier result"  # nothing touched
+
+
 def test_figures_of_a_sobol_validated_case_show_the_plane(tmp_path):
     s = RunSettings.resolve("bump3", seed=1, generations=2, particles=3, random_draws=2, width="rule", samples=12)
     result = run_case(s, RunOutput(folder=tmp_path / "r", record=False))

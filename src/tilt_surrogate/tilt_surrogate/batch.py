@@ -127,8 +127,11 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 #: in place; below it, or with 1-2 inputs, the coordinate sum. Measured on a 2-core
 #: machine, design matrix with exp, one BLAS thread: 9 networks x 4096 points x 99 neurons
 #: x 5 inputs 95 ms (coordinate sum) -> 14-16 ms (expanded, six passes, session 4) -> 7.2 ms
-#: (augmented, two passes); no gain at 2 inputs. Values agree to about 1e-13.
-GEMM_PAIRS = 65_536
+#: (augmented, two passes); no gain at 2 inputs. Values agree to about 1e-13. Session 7,
+#: the training designs too (20 networks, 3 inputs): 60 x 60 pairs 0.68 -> 0.19 ms, the
+#: multi-scale 60 x 540 6.8 -> 1.35 ms (a fifth of bump3's fitness), 100 x 100 x 5 inputs
+#: 2.9 -> 0.46 ms; equal at 17 x 17 (so the threshold was lowered from 65,536).
+GEMM_PAIRS = 2_048
 
 
 def _design(a: np.ndarray, centers: np.ndarray, width) -> np.ndarray:
@@ -155,6 +158,15 @@ def _design(a: np.ndarray, centers: np.ndarray, width) -> np.ndarray:
 #: as the distance from their sample to its nearest other sample (fit_batch); 0 disables
 MIN_WIDTH_RATIO = 1.0
 
+#: near-ties in fit_batch's forward selection are judged relative to the larger of the best
+#: gain and this fraction of the targets' energy (sum of squares after the bias): at the last
+#: step of an interpolating fit every remaining candidate removes the whole residual, whose
+#: computed gains then differ by rounding alone (relative spreads of 1e-7 to 1e-5 where the
+#: residual is small), so without it the last neuron was picked by rounding noise (with the
+#: multi-scale dictionary a 1e-14 change of the targets changed 15-24 % of the networks and
+#: their validation MSE by up to 38 %; docs/method.md, session 7)
+TIE_ENERGY_FRACTION = 1e-6
+
 
 def fit_batch(
     Z: np.ndarray,
@@ -175,8 +187,9 @@ def fit_batch(
     ``method="ols"``: forward selection by orthogonal least squares (newrb's strategy),
     vectorized over the P networks; a candidate whose orthogonalized basis column keeps
     less than ``rel_tol`` of its norm (a sample on top of a chosen one) is never chosen, and
-    candidates within ``tie_tol`` (relative) of the best gain count as tied and go to the
-    lowest sample index, so rounding noise never decides a choice.
+    candidates within ``tie_tol`` of the best gain (relative to the larger of the best and
+    ``TIE_ENERGY_FRACTION`` of the targets' energy after the bias) count as tied and go to
+    the lowest candidate index, so rounding noise never decides a choice.
     ``method="exact"``: one neuron per sample (newrbe), solved by least squares.
     ``spread`` is one value or one per network ``(P,)``.
 
@@ -255,8 +268,9 @@ def fit_batch(
     R = Y - q0[:, :, None] * np.einsum("pn,pnk->pk", q0, Y)[:, None, :]
     C = K - q0[:, :, None] * np.einsum("pn,pnj->pj", q0, K)[:, None, :]
     norm0 = np.einsum("pnj,pnj->pj", K, K)
-    Q = np.zeros((P, N, M + 1))
-    Q[:, :, 0] = q0
+    QT = np.zeros((P, M + 1, N))  # the orthonormal basis, one row per chosen column (row 0: the bias)
+    QT[:, 0, :] = q0
+    V = np.zeros((P, M, K.shape[2]))  # V[:, s] = C^T q_(s+1), the candidates' products per step
     floor = rel_tol * norm0  # a column keeping less of its norm is never chosen; +inf once chosen
     if not (math.isfinite(min_width_ratio) and min_width_ratio >= 0):
         raise ValueError(f"min_width_ratio must be finite and >= 0, got {min_width_ratio}")
@@ -271,12 +285,16 @@ def fit_batch(
     add = np.add.reduce  # np.sum / np.mean without their Python wrappers (the same sums)
     every = np.logical_and.reduce  # .all() without its wrapper
     mse = add(add(R * R, axis=2), axis=1) / N
+    # gains are compared relative to the best, but never finer than a millionth of the
+    # targets' energy after the bias (TIE_ENERGY_FRACTION): below that they are rounding
+    tie_floor = TIE_ENERGY_FRACTION * N * mse  # (P,)
     # The candidates' columns orthogonalized against the chosen ones are never formed: with
     # Q orthonormal, candidate j's residual column is C_j - Q_t (Q_t^T C_j), so its squared
     # norm and its projection on the residual targets follow by rank-one updates from one
     # product Ct q per step (v = C^T q), and only the chosen column is built (twice
-    # orthogonalized, so Q stays orthonormal to rounding). One pass over the candidates per
-    # step instead of five.
+    # orthogonalized, so Q stays orthonormal to rounding; the first pass's coefficients
+    # Q_t^T C_j are the stored products v). One pass over the candidates per step instead
+    # of five.
     Ct = np.ascontiguousarray(np.swapaxes(C, 1, 2))  # (P, candidates, N samples), never changed
     norms = np.einsum("pjn,pjn->pj", Ct, Ct)  # (P, candidates): squared norms of the residual columns
     proj = Ct @ R  # (P, candidates, k): their projections on the residual targets
@@ -290,26 +308,29 @@ def fit_batch(
         # exact tie (any remaining sample interpolates), and rounding noise in the targets
         # (1e-16) must not decide which sample is left out.
         best = np.maximum.reduce(gain, axis=1)
-        j = (gain >= (best - tie_tol * np.abs(best))[:, None]).argmax(axis=1)
+        j = (gain >= (best - tie_tol * np.maximum(np.abs(best), tie_floor))[:, None]).argmax(axis=1)
         go = np.isfinite(gain[pidx, j])
         go &= mse > mse_goal
         all_go = bool(every(go))
         if not all_go and not np.logical_or.reduce(go):
             break
         q = Ct[pidx, j, None, :]  # (P, 1, N): the chosen column, orthogonalized against Q twice
-        Qt = Q[:, :, :t + 1]
-        QtT = Qt.transpose(0, 2, 1)
-        for _ in range(2):
-            q = q - (q @ Qt) @ QtT
+        # first pass: the chosen column's coefficients on q_1..q_t are the products v
+        # already stored (q0 needs none: C is orthogonal to the bias); second pass computed
+        if t:
+            q = q - V[pidx, None, :t, j] @ QT[:, 1:t + 1]
+        Qt = QT[:, :t + 1]
+        q = q - (q @ np.swapaxes(Qt, 1, 2)) @ Qt
         nq = np.sqrt(add(q * q, axis=2))  # (P, 1)
         if all_go and bool(every(nq > 0, axis=None)):
             q /= nq[:, :, None]
         else:
             q /= np.where(go[:, None] & (nq > 0), nq, 1.0)[:, :, None]
             q[~go] = 0.0
-        Q[:, :, t + 1] = q[:, 0, :]
+        QT[:, t + 1, :] = q[:, 0, :]
         qc = q.transpose(0, 2, 1)
         v = Ct @ qc  # (P, candidates, 1) = (residual columns) . q
+        V[:, t, :] = v[:, :, 0]
         qR = q @ R  # (P, 1, k)
         R -= qc * qR  # outer products (one term each: the same numbers as a matmul)
         proj -= v * qR
@@ -330,13 +351,13 @@ def fit_batch(
     A[:, :, 1:] = np.swapaxes(np.swapaxes(K, 1, 2)[pidx[:, None], sel], 1, 2)
     act1 = np.concatenate([np.ones((P, 1), dtype=bool), active], axis=1)
     A *= act1[:, None, :]
-    Rt = np.swapaxes(Q, 1, 2) @ A  # (P, M+1, M+1)
+    Rt = QT @ A  # (P, M+1, M+1)
     mask2 = act1[:, :, None] & act1[:, None, :]
     mask2 &= np.triu(np.ones((M + 1, M + 1), dtype=bool))  # upper triangle, active rows and columns
     Rt = np.where(mask2, Rt, 0.0)
     diag = np.arange(M + 1)
     Rt[:, diag, diag] = np.where(act1, Rt[:, diag, diag], 1.0)
-    g = np.swapaxes(Q, 1, 2) @ Y  # (P, M+1, k)
+    g = QT @ Y  # (P, M+1, k)
     g *= act1[:, :, None]
     coef = np.linalg.solve(Rt, g)
     centers = np.take_along_axis(cand, sel[:, :, None], axis=1)

@@ -85,14 +85,18 @@ def _cmd_method_study(args) -> int:
 
     methods = tuple(m.strip() for m in (args.methods or ",".join(METHODS)).split(",") if m.strip())
     cases = args.cases or [args.case]
-    result = run_method_study(cases, methods=methods, seeds=args.seeds, seed=args.seed, width=args.width,
-                              generations=args.generations, quiet=args.quiet)
-    if args.out:
+    folder = None
+    if args.out:  # refused before the runs, not after them
         from pathlib import Path
 
-        from tilt_optimizer.run.runner import prepare_run_dir, write_atomic
+        from tilt_optimizer.run.runner import prepare_run_dir
 
         folder = prepare_run_dir(Path(args.out), force=args.force)
+    result = run_method_study(cases, methods=methods, seeds=args.seeds, seed=args.seed, width=args.width,
+                              generations=args.generations, quiet=args.quiet)
+    if folder is not None:
+        from tilt_optimizer.run.runner import write_atomic
+
         write_atomic(folder / "study_methods.json", dumps(result, indent=1) + "\n")
         result["run_dir"] = str(folder)
     if args.json:

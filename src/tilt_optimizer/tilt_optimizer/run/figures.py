@@ -82,7 +82,7 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
 
     # field.png
     k = problem.k
-    fig, axes = plt.subplots(k, 1 + len(nets), figsize=(4.6 * (1 + len(nets)), 3.9 * k), squeeze=False)
+    fig, axes = plt.subplots(k, 1 + len(nets), figsize=(4.6 * (1 + len(nets)), 3.9 * k), squeeze=False, layout="constrained")
     for o in range(k):
         lo, hi = float(truth[..., o].min()), float(truth[..., o].max())
         levels = np.linspace(lo, hi, 21) if hi > lo else 21
@@ -99,7 +99,6 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
             ax.set_ylabel(ylab)
             fig.colorbar(cs, ax=ax)
     fig.suptitle(f"{case.name}: true field and network predictions (N = {problem.n_samples})")
-    fig.tight_layout()
     fig.savefig(run_dir / "field.png", dpi=90)
     plt.close(fig)
     written.append("field.png")
@@ -111,7 +110,7 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
     vmin = max(vmax * 1e-8, min(float(se[se > 0].min()) if (se > 0).any() else vmax for _, se, _ in ses))
     from matplotlib.colors import LogNorm
 
-    fig, axes = plt.subplots(1, len(ses), figsize=(5 * len(ses), 4.2), squeeze=False)
+    fig, axes = plt.subplots(1, len(ses), figsize=(5 * len(ses), 4.2), squeeze=False, layout="constrained")
     for c, (title, se, sc) in enumerate(ses):
         ax = axes[0, c]
         im = ax.pcolormesh(X0, X1, np.maximum(se, vmin), norm=LogNorm(vmin=vmin, vmax=vmax), cmap="magma",
@@ -121,13 +120,12 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
         ax.set_xlabel(xlab)
         ax.set_ylabel(ylab)
         fig.colorbar(im, ax=ax)
-    fig.tight_layout()
     fig.savefig(run_dir / "error_map.png", dpi=90)
     plt.close(fig)
     written.append("error_map.png")
 
     # convergence.png
-    fig, ax = plt.subplots(figsize=(6.5, 4.2))
+    fig, ax = plt.subplots(figsize=(6.5, 4.2), layout="constrained")
     gens = np.arange(1, len(report["optimized"]["elite_mse"]) + 1)
     ax.semilogy(gens, report["optimized"]["elite_mse"], lw=2, label="DPSORK elite")
     b = report.get("baselines", {})
@@ -145,13 +143,12 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
     ax.set_ylabel("grid MSE (sum over outputs)")
     ax.set_title(f"{case.name}: elite convergence")
     ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
     fig.savefig(run_dir / "convergence.png", dpi=90)
     plt.close(fig)
     written.append("convergence.png")
 
     # pattern.png
-    fig, ax = plt.subplots(figsize=(6, 4.8))
+    fig, ax = plt.subplots(figsize=(6, 4.8), layout="constrained")
     cs = ax.contourf(X0, X1, truth[..., 0], levels=21, cmap="Greys", alpha=0.8)
     fig.colorbar(cs, ax=ax, label=_label(plant.outputs[0]))
     ax.plot(*scores["optimized"].pattern[:, :2].T, "o", color="tab:green", mec="k", label="optimized")
@@ -161,7 +158,6 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
     ax.set_ylabel(ylab)
     ax.set_title(f"{case.name}: sample patterns over the true field")
     ax.legend(fontsize=8, loc="upper right")
-    fig.tight_layout()
     fig.savefig(run_dir / "pattern.png", dpi=90)
     plt.close(fig)
     written.append("pattern.png")
@@ -170,7 +166,7 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
         labels = [k for k in sim if k not in ("t_s", "rms_error")]
         styles = {"true": ("k", "-"), "optimized": ("tab:green", "--"), "random": ("tab:red", ":")}
         n = plant.input_dim
-        fig, axes = plt.subplots(n, 1, figsize=(7, 2.6 * n), sharex=True, squeeze=False)
+        fig, axes = plt.subplots(n, 1, figsize=(7, 2.6 * n), sharex=True, squeeze=False, layout="constrained")
         for j in range(n):
             for lab in labels:
                 col, ls = styles.get(lab, (None, "-"))
@@ -182,12 +178,11 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
         axes[0, 0].legend(fontsize=8)
         axes[-1, 0].set_xlabel("t [s]")
         fig.suptitle(f"{case.name}: time response (RK4, {case.simulation['dt_s']} s)")
-        fig.tight_layout()
         fig.savefig(run_dir / "time_response.png", dpi=90)
         plt.close(fig)
         written.append("time_response.png")
         if n == 2:
-            fig, ax = plt.subplots(figsize=(5.2, 5))
+            fig, ax = plt.subplots(figsize=(5.2, 5), layout="constrained")
             for lab in labels:
                 col, ls = styles.get(lab, (None, "-"))
                 ax.plot(sim[lab][:, 0], sim[lab][:, 1], color=col, ls=ls, label=lab)
@@ -196,7 +191,6 @@ def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: d
             ax.set_title(f"{case.name}: phase portrait")
             ax.set_aspect("equal", adjustable="datalim")
             ax.legend(fontsize=8)
-            fig.tight_layout()
             fig.savefig(run_dir / "phase_portrait.png", dpi=90)
             plt.close(fig)
             written.append("phase_portrait.png")
