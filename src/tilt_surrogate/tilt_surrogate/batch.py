@@ -9,6 +9,7 @@ whose :class:`~tilt_surrogate.rbf.RBFNetwork` is one of these networks with name
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -168,6 +169,13 @@ MIN_WIDTH_RATIO = 1.0
 TIE_ENERGY_FRACTION = 1e-6
 
 
+@functools.lru_cache(maxsize=16)
+def _upper_triangle(n: int) -> np.ndarray:
+    m = np.triu(np.ones((n, n), dtype=bool))
+    m.flags.writeable = False
+    return m
+
+
 def fit_batch(
     Z: np.ndarray,
     Y: np.ndarray,
@@ -266,11 +274,10 @@ def fit_batch(
     # Bias first: it is always in the model (newrb's output bias).
     q0 = ones[:, :, 0] / math.sqrt(N)  # (P, N)
     R = Y - q0[:, :, None] * np.einsum("pn,pnk->pk", q0, Y)[:, None, :]
-    C = K - q0[:, :, None] * np.einsum("pn,pnj->pj", q0, K)[:, None, :]
+    colmean = np.einsum("pn,pnj->pj", q0, K) / math.sqrt(N)  # (P, candidates): each column's mean
     norm0 = np.einsum("pnj,pnj->pj", K, K)
     QT = np.zeros((P, M + 1, N))  # the orthonormal basis, one row per chosen column (row 0: the bias)
     QT[:, 0, :] = q0
-    V = np.zeros((P, M, K.shape[2]))  # V[:, s] = C^T q_(s+1), the candidates' products per step
     floor = rel_tol * norm0  # a column keeping less of its norm is never chosen; +inf once chosen
     if not (math.isfinite(min_width_ratio) and min_width_ratio >= 0):
         raise ValueError(f"min_width_ratio must be finite and >= 0, got {min_width_ratio}")
@@ -284,18 +291,23 @@ def fit_batch(
     active = np.zeros((P, M), dtype=bool)
     add = np.add.reduce  # np.sum / np.mean without their Python wrappers (the same sums)
     every = np.logical_and.reduce  # .all() without its wrapper
-    mse = add(add(R * R, axis=2), axis=1) / N
+    energy = add(add(R * R, axis=2), axis=1)  # (P,): sum of squares of the residual targets
+    goal = mse_goal * N
     # gains are compared relative to the best, but never finer than a millionth of the
     # targets' energy after the bias (TIE_ENERGY_FRACTION): below that they are rounding
-    tie_floor = TIE_ENERGY_FRACTION * N * mse  # (P,)
+    tie_floor = TIE_ENERGY_FRACTION * energy
     # The candidates' columns orthogonalized against the chosen ones are never formed: with
     # Q orthonormal, candidate j's residual column is C_j - Q_t (Q_t^T C_j), so its squared
     # norm and its projection on the residual targets follow by rank-one updates from one
     # product Ct q per step (v = C^T q), and only the chosen column is built (twice
-    # orthogonalized, so Q stays orthonormal to rounding; the first pass's coefficients
-    # Q_t^T C_j are the stored products v). One pass over the candidates per step instead
-    # of five.
-    Ct = np.ascontiguousarray(np.swapaxes(C, 1, 2))  # (P, candidates, N samples), never changed
+    # orthogonalized, so Q stays orthonormal to rounding; Q is held row by row, QT, so each
+    # pass reads contiguous rows). One pass over the candidates per step instead of five.
+    # the candidates' columns with their mean removed (orthogonal to the bias), transposed:
+    # (P, candidates, N samples), never changed; K of the samples at one width per network
+    # (or per input) is exactly symmetric in the coordinate-sum form, its transpose K itself
+    exact_symmetric = cand_width is None and (d_in < 3 or N * N < GEMM_PAIRS)
+    Kt = K if exact_symmetric else np.swapaxes(K, 1, 2)
+    Ct = np.subtract(Kt, colmean[:, :, None], order="C")
     norms = np.einsum("pjn,pjn->pj", Ct, Ct)  # (P, candidates): squared norms of the residual columns
     proj = Ct @ R  # (P, candidates, k): their projections on the residual targets
     single = Y.shape[2] == 1
@@ -308,21 +320,18 @@ def fit_batch(
         # exact tie (any remaining sample interpolates), and rounding noise in the targets
         # (1e-16) must not decide which sample is left out.
         best = np.maximum.reduce(gain, axis=1)
-        j = (gain >= (best - tie_tol * np.maximum(np.abs(best), tie_floor))[:, None]).argmax(axis=1)
-        go = np.isfinite(gain[pidx, j])
-        go &= mse > mse_goal
+        j = (gain >= (best - tie_tol * np.maximum(best, tie_floor))[:, None]).argmax(axis=1)  # gains >= 0
+        go = np.isfinite(best)  # (the chosen gain is finite exactly when the best is)
+        go &= energy > goal
         all_go = bool(every(go))
         if not all_go and not np.logical_or.reduce(go):
             break
         q = Ct[pidx, j, None, :]  # (P, 1, N): the chosen column, orthogonalized against Q twice
-        # first pass: the chosen column's coefficients on q_1..q_t are the products v
-        # already stored (q0 needs none: C is orthogonal to the bias); second pass computed
-        if t:
-            q = q - V[pidx, None, :t, j] @ QT[:, 1:t + 1]
-        Qt = QT[:, :t + 1]
-        q = q - (q @ np.swapaxes(Qt, 1, 2)) @ Qt
+        Qt = QT[:, :t + 1]  # the basis so far, one contiguous row per vector
+        for _ in range(2):
+            q = q - (q @ Qt.transpose(0, 2, 1)) @ Qt
         nq = np.sqrt(add(q * q, axis=2))  # (P, 1)
-        if all_go and bool(every(nq > 0, axis=None)):
+        if all_go and np.minimum.reduce(nq, axis=None) > 0:
             q /= nq[:, :, None]
         else:
             q /= np.where(go[:, None] & (nq > 0), nq, 1.0)[:, :, None]
@@ -330,16 +339,19 @@ def fit_batch(
         QT[:, t + 1, :] = q[:, 0, :]
         qc = q.transpose(0, 2, 1)
         v = Ct @ qc  # (P, candidates, 1) = (residual columns) . q
-        V[:, t, :] = v[:, :, 0]
+        # q is orthogonal to the chosen columns, so q . R is q . (the residual targets); the
+        # residual's energy falls by |q . R|^2 (a network whose residual reaches 0 stops)
         qR = q @ R  # (P, 1, k)
-        R -= qc * qR  # outer products (one term each: the same numbers as a matmul)
         proj -= v * qR
         v = v[:, :, 0]
         norms -= v * v
-        floor[pidx[go], j[go]] = np.inf
+        energy -= np.square(qR[:, 0, 0]) if single else add(qR[:, 0, :] * qR[:, 0, :], axis=1)
+        if all_go:
+            floor[pidx, j] = np.inf
+        else:
+            floor[pidx[go], j[go]] = np.inf
         sel[:, t] = j
         active[:, t] = go
-        mse = add(add(R * R, axis=2), axis=1) / N  # (a network whose residual reaches 0 stops)
 
     # Output weights in the original basis: A = Q Rt with Rt upper triangular; solve
     # Rt w = Q^T Y (inactive slots get an identity row and zero right-hand side).
@@ -353,12 +365,11 @@ def fit_batch(
     A *= act1[:, None, :]
     Rt = QT @ A  # (P, M+1, M+1)
     mask2 = act1[:, :, None] & act1[:, None, :]
-    mask2 &= np.triu(np.ones((M + 1, M + 1), dtype=bool))  # upper triangle, active rows and columns
-    Rt = np.where(mask2, Rt, 0.0)
+    mask2 &= _upper_triangle(M + 1)  # upper triangle, active rows and columns
+    Rt *= mask2
     diag = np.arange(M + 1)
     Rt[:, diag, diag] = np.where(act1, Rt[:, diag, diag], 1.0)
-    g = QT @ Y  # (P, M+1, k)
-    g *= act1[:, :, None]
+    g = QT @ Y  # (P, M+1, k); zero for inactive slots (their rows of QT are zero)
     coef = np.linalg.solve(Rt, g)
     centers = np.take_along_axis(cand, sel[:, :, None], axis=1)
     if cand_width is not None:
@@ -396,13 +407,25 @@ def predict_grid_batch(fit: BatchFit, axes: Sequence[np.ndarray]) -> np.ndarray:
     """
     if len(axes) != fit.centers.shape[2]:
         raise ValueError(f"grid has {len(axes)} axes, networks have {fit.centers.shape[2]} inputs")
+    per_neuron = np.ndim(fit.width) == 2
     scale = -0.5 / (fit._width3 * fit._width3)
+    root = np.sqrt(0.5) / fit._width3  # exp(-(root * diff)^2): one width per network, or one
     factors = []
     for i, ax in enumerate(axes):
-        diff = np.asarray(ax, dtype=float)[None, :, None] - fit.centers[:, None, :, i]  # (P, Gi, M)
-        if fit.input_scale is not None:
-            diff = diff / fit.input_scale[:, i, None, None]
-        factors.append(np.exp(scale * diff * diff))
+        ax = np.asarray(ax, dtype=float)
+        if per_neuron:
+            diff = ax[None, :, None] - fit.centers[:, None, :, i]  # (P, Gi, M)
+            if fit.input_scale is not None:
+                diff = diff / fit.input_scale[:, i, None, None]
+            factors.append(np.exp(scale * diff * diff))
+            continue
+        r = root if fit.input_scale is None else root / fit.input_scale[:, i, None, None]
+        # the coordinates scaled before the difference: one pass over the (P, Gi, M) array
+        # to form it, then square, negate and exp in place
+        diff = ax[None, :, None] * r - fit.centers[:, None, :, i] * r
+        np.square(diff, out=diff)
+        np.negative(diff, out=diff)
+        factors.append(np.exp(diff, out=diff))
     P, M, k = fit.weights.shape
     # B[p, m, (g_1, ..., g_{d-1}, k)] = prod_{i>0} f_i[p, g_i, m] * W[p, m, k], then one
     # batched matrix product with the first axis' factor sums over the neurons m.

@@ -286,8 +286,10 @@ class PatternProblem:
         out = np.empty(P)
         for a in range(0, P, per):
             idx = np.arange(a, min(P, a + per))
-            err = self._predict_validation(fit.take(idx)) - self.grid_truth[None]
-            out[idx] = np.mean((err * err) @ self.output_weights, axis=1)
+            err = self._predict_validation(fit if idx.size == P else fit.take(idx))
+            err -= self.grid_truth[None]
+            np.square(err, out=err)
+            out[idx] = (np.add.reduce(err, axis=1) @ self.output_weights) / G
         return out
 
     def _fit_logs(self, Z, Y, L, ms=None):
@@ -431,8 +433,8 @@ class PatternProblem:
                 idx = np.flatnonzero(sel)
                 if idx.size:
                     fitter = self._ms_fit if kind == "joint-multiscale" else self._fit
-                    groups.append((idx, fitter(Z[idx], Y[idx], self.network.spread, input_scale=2.0 ** L[idx]),
-                                   L[idx], kind))
+                    Zi, Yi, Li = (Z, Y, L) if idx.size == P else (Z[idx], Y[idx], L[idx])
+                    groups.append((idx, fitter(Zi, Yi, self.network.spread, input_scale=2.0 ** Li), Li, kind))
             return groups, Y, ok
         sp = self.network.spread if spreads is None else spreads
         return [(everyone, self._fit(Z, Y, sp), None, wm)], Y, ok

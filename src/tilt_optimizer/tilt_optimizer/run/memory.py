@@ -4,9 +4,9 @@ settings that cannot fit (``--samples 1000000000``) are refused at once with the
 The estimate follows the arrays the run holds at its peak (8-byte floats throughout):
 
 * one generation of Q networks trained at once (``tilt_surrogate.rbf.fit_batch``, OLS):
-  the design matrix, its centred copy, the transposed candidates, Q, the candidates'
-  products with each basis vector and the final triangular system are each ``Q x N x N``
-  (about 9 such arrays at the peak);
+  the design matrix, the centred candidates (transposed), Q, the chosen columns and the
+  final triangular system are each ``Q x N x N`` (about 7 such arrays at the peak, with
+  the temporaries);
 * their prediction on the validation grid of G points (``predict_grid_batch``): the
   result, the error and its square, each ``Q x G x k``, and the separable product
   ``Q x M x (G / G_0) x k``;
@@ -56,7 +56,7 @@ def estimate_run_bytes(*, samples: int, particles: int, input_dim: int, output_d
     dictionary = {"multiscale": 9, "joint-multiscale": 4, "adaptive": 4}.get(width, 1)
 
     def fit(Q, dictionary=dictionary):
-        return 9 * Q * N * N * dictionary + 4 * Q * N * (d + k)
+        return 7 * Q * N * N * dictionary + 4 * Q * N * (d + k)
 
     def final_fit(Q):  # the reported networks' selection (pattern._train, final)
         return max(fit(Q * final, 1), fit(Q * final_ms) if final_ms else 0.0)
