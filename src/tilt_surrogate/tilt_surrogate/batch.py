@@ -131,7 +131,8 @@ def _sqdist(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 #: (augmented, two passes); no gain at 2 inputs. Values agree to about 1e-13. Session 7,
 #: the training designs too (20 networks, 3 inputs): 60 x 60 pairs 0.68 -> 0.19 ms, the
 #: multi-scale 60 x 540 6.8 -> 1.35 ms (a fifth of bump3's fitness), 100 x 100 x 5 inputs
-#: 2.9 -> 0.46 ms; equal at 17 x 17 (so the threshold was lowered from 65,536).
+#: 2.9 -> 0.46 ms, equal at 17 x 17 (289 pairs): the threshold was lowered from 65,536 to
+#: 2,048, between the two, where the product form is already well ahead.
 GEMM_PAIRS = 2_048
 
 
@@ -162,10 +163,11 @@ MIN_WIDTH_RATIO = 1.0
 #: near-ties in fit_batch's forward selection are judged relative to the larger of the best
 #: gain and this fraction of the targets' energy (sum of squares after the bias): at the last
 #: step of an interpolating fit every remaining candidate removes the whole residual, whose
-#: computed gains then differ by rounding alone (relative spreads of 1e-7 to 1e-5 where the
+#: computed gains then differ by rounding alone (relative spreads of 1e-7 to 2e-5 where the
 #: residual is small), so without it the last neuron was picked by rounding noise (with the
-#: multi-scale dictionary a 1e-14 change of the targets changed 15-24 % of the networks and
-#: their validation MSE by up to 38 %; docs/method.md, session 7)
+#: multi-scale dictionary a 1e-14 change of the targets changed 46-80 of 340 networks and
+#: their validation MSE by up to 38 %; docs/method.md, session 7). Gains below about 1e-13
+#: of the energy are then all ties, and such a step takes the lowest candidate index
 TIE_ENERGY_FRACTION = 1e-6
 
 
@@ -293,6 +295,11 @@ def fit_batch(
     every = np.logical_and.reduce  # .all() without its wrapper
     energy = add(add(R * R, axis=2), axis=1)  # (P,): sum of squares of the residual targets
     goal = mse_goal * N
+    # newrb's goal: a network stops once its training residual's energy is at most N x goal,
+    # the energy tracked by the rank-one updates below. Without a goal (0) only targets that
+    # the bias fits exactly stop (at once): the tracked energy can round to <= 0 while the
+    # true residual is still positive, and that must not end a network early
+    live = energy > 0
     # gains are compared relative to the best, but never finer than a millionth of the
     # targets' energy after the bias (TIE_ENERGY_FRACTION): below that they are rounding
     tie_floor = TIE_ENERGY_FRACTION * energy
@@ -304,8 +311,9 @@ def fit_batch(
     # pass reads contiguous rows). One pass over the candidates per step instead of five.
     # the candidates' columns with their mean removed (orthogonal to the bias), transposed:
     # (P, candidates, N samples), never changed; K of the samples at one width per network
-    # (or per input) is exactly symmetric in the coordinate-sum form, its transpose K itself
-    exact_symmetric = cand_width is None and (d_in < 3 or N * N < GEMM_PAIRS)
+    # (or per input) is exactly symmetric in the coordinate-sum form (_sqdist, up to 8
+    # inputs, outside the matrix-product form of _design), so its transpose is K itself
+    exact_symmetric = cand_width is None and (d_in < 3 or (d_in <= 8 and N * N < GEMM_PAIRS))
     Kt = K if exact_symmetric else np.swapaxes(K, 1, 2)
     Ct = np.subtract(Kt, colmean[:, :, None], order="C")
     norms = np.einsum("pjn,pjn->pj", Ct, Ct)  # (P, candidates): squared norms of the residual columns
@@ -316,13 +324,13 @@ def fit_batch(
         gain.fill(-np.inf)
         np.divide(np.square(proj[:, :, 0]) if single else add(proj * proj, axis=2), norms, out=gain,
                   where=norms > floor)
-        # Near-ties go to the lowest sample index: with N - 1 neurons the last step is an
+        # Near-ties go to the lowest candidate index: with N - 1 neurons the last step is an
         # exact tie (any remaining sample interpolates), and rounding noise in the targets
         # (1e-16) must not decide which sample is left out.
         best = np.maximum.reduce(gain, axis=1)
         j = (gain >= (best - tie_tol * np.maximum(best, tie_floor))[:, None]).argmax(axis=1)  # gains >= 0
         go = np.isfinite(best)  # (the chosen gain is finite exactly when the best is)
-        go &= energy > goal
+        go &= (energy > goal) if goal > 0 else live
         all_go = bool(every(go))
         if not all_go and not np.logical_or.reduce(go):
             break
@@ -340,7 +348,7 @@ def fit_batch(
         qc = q.transpose(0, 2, 1)
         v = Ct @ qc  # (P, candidates, 1) = (residual columns) . q
         # q is orthogonal to the chosen columns, so q . R is q . (the residual targets); the
-        # residual's energy falls by |q . R|^2 (a network whose residual reaches 0 stops)
+        # residual's energy falls by |q . R|^2
         qR = q @ R  # (P, 1, k)
         proj -= v * qR
         v = v[:, :, 0]
@@ -408,8 +416,10 @@ def predict_grid_batch(fit: BatchFit, axes: Sequence[np.ndarray]) -> np.ndarray:
     if len(axes) != fit.centers.shape[2]:
         raise ValueError(f"grid has {len(axes)} axes, networks have {fit.centers.shape[2]} inputs")
     per_neuron = np.ndim(fit.width) == 2
-    scale = -0.5 / (fit._width3 * fit._width3)
-    root = np.sqrt(0.5) / fit._width3  # exp(-(root * diff)^2): one width per network, or one
+    if per_neuron:
+        scale = -0.5 / (fit._width3 * fit._width3)
+    else:
+        root = np.sqrt(0.5) / fit._width3  # exp(-(root * diff)^2), one width per network or one in all
     factors = []
     for i, ax in enumerate(axes):
         ax = np.asarray(ax, dtype=float)
