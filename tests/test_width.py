@@ -303,3 +303,25 @@ def test_forward_selection_is_not_decided_by_rounding():
         assert np.array_equal(np.asarray(a.width), np.asarray(b.width))
         pa, pb = predict_batch(a, V), predict_batch(b, V)
         assert np.allclose(pa, pb, rtol=0, atol=1e-9 * np.abs(pa).max())
+
+
+def test_forward_selection_stops_at_the_goal_and_only_there():
+    # newrb's goal: a network stops once its training MSE is at most mse_goal (the residual
+    # energy tracked by rank-one updates); without a goal only targets the bias fits exactly
+    # stop, and every other network takes all N - 1 neurons
+    from tilt_surrogate.batch import fit_batch
+
+    rng = np.random.default_rng(5)
+    Z = rng.uniform(size=(6, 30, 2))
+    Y = np.sin(3.0 * Z[:, :, :1]) + Z[:, :, 1:] ** 2
+    Y[0] = 0.7  # a constant field: the bias alone, no neuron
+    free = fit_batch(Z, Y, spread=0.15, max_neurons=29)
+    assert free.n_neurons[0] == 0 and np.allclose(free.bias[0], 0.7)
+    assert np.all(free.n_neurons[1:] == 29)
+    goal = 1e-4
+    stopped = fit_batch(Z, Y, spread=0.15, max_neurons=29, mse_goal=goal)
+    assert np.all(stopped.n_neurons[1:] < 29) and np.all(stopped.train_mse <= goal)
+    for p in range(1, 6):  # the first step that meets the goal: one neuron fewer misses it
+        m = int(stopped.n_neurons[p])
+        one_less = fit_batch(Z[p:p + 1], Y[p:p + 1], spread=0.15, max_neurons=m - 1)
+        assert one_less.train_mse[0] > goal
