@@ -285,7 +285,7 @@ def test_forward_selection_is_not_decided_by_rounding():
     # At the last step of an interpolating fit every remaining candidate removes the whole
     # residual, and their computed gains differ by rounding alone: a change of the targets
     # in the 14th digit must not change a single choice (with the multi-scale dictionary it
-    # changed 15-24 % of the networks, and their validation MSE by up to 38 %, before the
+    # changed 46-80 of 340 networks, and their validation MSE by up to 38 %, before the
     # ties were judged against the targets' energy: batch.TIE_ENERGY_FRACTION)
     from tilt_model.plants import get_plant
     from tilt_surrogate.batch import fit_batch, predict_batch

@@ -367,7 +367,8 @@ def fit_batch(
         proj -= v * qR
         v = v[:, :, 0]
         norms -= v * v
-        energy -= np.square(qR[:, 0, 0]) if single else add(qR[:, 0, :] * qR[:, 0, :], axis=1)
+        if goal > 0:  # (only the goal's test reads it)
+            energy -= np.square(qR[:, 0, 0]) if single else add(qR[:, 0, :] * qR[:, 0, :], axis=1)
         if all_go:
             floor[pidx, j] = np.inf
         else:
@@ -377,12 +378,12 @@ def fit_batch(
 
     # Output weights in the original basis: A = Q Rt with Rt upper triangular; solve
     # Rt w = Q^T Y (inactive slots get an identity row and zero right-hand side).
-    # the chosen columns K[p, :, sel[p]] (a row gather of K^T: the same numbers as
-    # take_along_axis, several times faster), into a C-ordered A (the products below then
-    # round as before)
+    # the chosen columns K[p, :, sel[p]] (a row gather of Kt, K^T or K itself where it is
+    # exactly symmetric: the same numbers as take_along_axis, several times faster), into a
+    # C-ordered A (the products below then round as before)
     A = np.empty((P, N, M + 1))
     A[:, :, 0] = 1.0
-    A[:, :, 1:] = np.swapaxes(np.swapaxes(K, 1, 2)[pidx[:, None], sel], 1, 2)
+    A[:, :, 1:] = np.swapaxes(Kt[pidx[:, None], sel], 1, 2)
     act1 = np.concatenate([np.ones((P, 1), dtype=bool), active], axis=1)
     A *= act1[:, None, :]
     Rt = QT @ A  # (P, M+1, M+1)
