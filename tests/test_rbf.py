@@ -163,6 +163,30 @@ def test_predict_rejects_bad_shapes(data):
         net.predict(np.array([[np.nan, 20.0]]))
 
 
+def test_points_far_outside_give_the_bias_without_overflow(data):
+    """Far from every centre all Gaussians are 0: the output is the bias, the Jacobian 0,
+    and 1e200 does not overflow the squared distances (no RuntimeWarning), on the
+    coordinate-sum and the matrix-product design paths alike; inside, nothing changes."""
+    X, Y = data
+    rng = np.random.default_rng(5)
+    X3 = rng.uniform(0.0, 1.0, (60, 3))
+    nets = [RBFNetwork(spread=0.2).fit(X, Y, bounds=BOUNDS),
+            RBFNetwork(spread=0.3).fit(X3, np.sin(3 * X3).sum(axis=1, keepdims=True), bounds=[[0.0, 1.0]] * 3)]
+    for net in nets:
+        d = net.n_inputs
+        far = np.vstack([np.full((1, d), 1e200), np.full((1, d), -1e200), np.full((1, d), 1e6)]
+                        + [np.full((50, d), 1e200)])  # 53 x M pairs: past GEMM_PAIRS at d = 3
+        with np.errstate(over="raise", invalid="raise", divide="raise"):
+            Yfar = net.predict(far)
+            Jfar = net.jacobian(far)
+        np.testing.assert_array_equal(Yfar, np.broadcast_to(net.bias_, Yfar.shape))
+        np.testing.assert_array_equal(Jfar, 0.0)
+        inside = net.bounds[:, 0] + rng.uniform(0, 1, (80, d)) * (net.bounds[:, 1] - net.bounds[:, 0])
+        Z = (inside - net.lower_) / (net.upper_ - net.lower_)
+        H = np.exp(-0.5 * ((Z[:, None, :] - net.centers_[None]) ** 2).sum(axis=2) / net.width_**2)
+        np.testing.assert_allclose(net.predict(inside), H @ net.weights_ + net.bias_, rtol=1e-12, atol=1e-12)
+
+
 def test_one_spread_per_network_equals_separate_fits():
     rng = np.random.default_rng(5)
     Z = rng.uniform(size=(3, 14, 2))

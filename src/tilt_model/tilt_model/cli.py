@@ -10,11 +10,12 @@ still printed).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
 import numpy as np
+
+from tilt_msgs_py.jsonutil import dumps
 
 EXIT_OK, EXIT_NO_TRIM, EXIT_USAGE = 0, 1, 2
 
@@ -23,12 +24,24 @@ class CliError(Exception):
     pass
 
 
-def _err(msg: str) -> int:
-    print(f"tiltrotor: error: {msg}", file=sys.stderr)
+def _err(msg: str, command: str = "") -> int:
+    print(f"tiltrotor{' ' + command if command else ''}: error: {msg}", file=sys.stderr)
     return EXIT_USAGE
 
 
-def _check_trim_args(nac, V):
+def _check_writable(option: str, path: str) -> None:
+    """An output file's folder must exist (checked before any work, not after)."""
+    import os
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise CliError(f"cannot write {option} {path}: folder {d} does not exist")
+    if os.path.isdir(path):
+        raise CliError(f"cannot write {option} {path}: it is a folder")
+
+
+def _check_trim_args(nac, V, elevator_gearing=None):
+    if elevator_gearing is not None and not (math.isfinite(elevator_gearing) and abs(elevator_gearing) <= 10.0):
+        raise CliError(f"--elevator-gearing must be a finite number within -10..10 deg per deg, got {elevator_gearing}")
     if not math.isfinite(nac) or not 0.0 <= nac <= 90.0:
         raise CliError(f"--nacelle-deg must be within 0..90 deg (0 helicopter, 90 airplane), got {nac}")
     if not math.isfinite(V) or not 0.0 <= V <= 140.0:
@@ -41,7 +54,7 @@ def cmd_corridor(args) -> int:
           "70 deg 64-90 m/s, every 5 m/s)", file=sys.stderr)
     res = paper_corridor_sweep()
     if args.json:
-        print(json.dumps([r.to_dict() for r in res], indent=2))
+        print(dumps([r.to_dict() for r in res], indent=2))
     else:
         print(f"{'nacelle':>7} {'V m/s':>6} {'conv':>5} {'residual':>9} {'col':>6} {'lon':>6} "
               f"{'ele':>6} {'theta':>6} {'alpha_w':>7} {'P kW':>6}")
@@ -60,6 +73,11 @@ def cmd_corridor(args) -> int:
 def cmd_trim(args) -> int:
     from .xv15 import trim
     if args.corridor:
+        given = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg), ("airspeed-mps", args.airspeed_mps))
+                 if v is not None]
+        if given:
+            return _err(f"--corridor trims the paper's corridor points; drop {' and '.join(given)} "
+                        f"(or drop --corridor to trim one point)", "trim")
         return cmd_corridor(args)
     try:
         missing = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg),
@@ -67,14 +85,14 @@ def cmd_trim(args) -> int:
         if missing:
             raise CliError(f"trim needs {' and '.join(missing)} (e.g. --nacelle-deg 30 "
                            "--airspeed-mps 60; hover: 0 and 0), or --corridor")
-        _check_trim_args(args.nacelle_deg, args.airspeed_mps)
+        _check_trim_args(args.nacelle_deg, args.airspeed_mps, args.elevator_gearing)
         print(f"trimming: level flight {args.airspeed_mps:g} m/s, nacelle {args.nacelle_deg:g} deg",
               file=sys.stderr)
         res = trim(args.airspeed_mps, args.nacelle_deg, elevator_gearing=args.elevator_gearing)
     except (CliError, ValueError) as exc:
-        return _err(str(exc))
+        return _err(str(exc), "trim")
     if args.json:
-        print(json.dumps(res.to_dict(), indent=2))
+        print(dumps(res.to_dict(), indent=2))
     else:
         print(res.message)
         print("controls (deg): " + ", ".join(f"{k}={v:.4f}" for k, v in res.controls.items()))
@@ -119,8 +137,11 @@ def cmd_field(args) -> int:
             raise CliError("--x and --y must be different inputs")
         if args.output not in plant.output_names:
             raise CliError(f"unknown output {args.output!r}; outputs are {', '.join(plant.output_names)}")
-        if args.nx < 2 or args.ny < 2:
-            raise CliError("--nx and --ny must be at least 2")
+        if not (2 <= args.nx <= 1000 and 2 <= args.ny <= 1000):
+            raise CliError(f"--nx and --ny must be within 2..1000, got {args.nx} and {args.ny}")
+        _check_writable("--csv", args.csv)
+        if args.png:
+            _check_writable("--png", args.png)
         for lo, hi, n in ((*args.x_range, args.x), (*args.y_range, args.y)):
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise CliError(f"range of {n} must be two finite numbers LO < HI, got {lo} {hi}")
@@ -133,10 +154,8 @@ def cmd_field(args) -> int:
         Xg, Yg, pts = _grid_inputs(plant, tr.inputs, args.x, xs, args.y, ys)
         print(f"evaluating {pts.shape[0]} points", file=sys.stderr)
         res = plant.evaluate_batch(pts)
-    except CliError as exc:
-        return _err(str(exc))
-    except PlantError as exc:
-        return _err(str(exc))
+    except (CliError, PlantError) as exc:
+        return _err(str(exc), "field")
     k = plant.output_names.index(args.output)
     Z = res.outputs[:, k].reshape(Xg.shape)
     nbad = int((~res.ok).sum())
@@ -164,11 +183,11 @@ def cmd_field(args) -> int:
             fig.savefig(args.png, dpi=110)
             plt.close(fig)
     except OSError as exc:
-        return _err(f"cannot write output: {exc}")
+        return _err(f"cannot write output: {exc}", "field")
     summary = {"csv": args.csv, "png": args.png or None, "points": int(Z.size), "failed": nbad,
                "output": args.output, "min": float(np.nanmin(Z)), "max": float(np.nanmax(Z)),
                "trim": tr.to_dict()["controls"]}
-    print(json.dumps(summary))
+    print(dumps(summary))
     return EXIT_OK
 
 
@@ -178,10 +197,10 @@ def cmd_validate(args) -> int:
     from .xv15.validation import figure, validate
 
     if args.png:
-        import os
-        d = os.path.dirname(os.path.abspath(args.png))
-        if not os.path.isdir(d):
-            return _err(f"cannot write --png {args.png}: folder {d} does not exist")
+        try:
+            _check_writable("--png", args.png)
+        except CliError as exc:
+            return _err(str(exc), "validate")
 
     def progress(row):
         if not args.quiet:
@@ -196,10 +215,10 @@ def cmd_validate(args) -> int:
 
             figure(args.png, res, curve_data=curves(quick=args.quick))
         except OSError as exc:
-            return _err(f"cannot write --png {args.png}: {exc}")
+            return _err(f"cannot write --png {args.png}: {exc}", "validate")
         res["png"] = args.png
     if args.json:
-        print(json.dumps(res, indent=2))
+        print(dumps(res, indent=2))
     else:
         print(f"{'ratio':>6} {'15%':>4}  quantity / condition: published -> model")
         for r in res["rows"]:
@@ -227,17 +246,20 @@ def register(subparsers) -> None:
     f = subparsers.add_parser("field", help="sample an output of the XV-15 model over two inputs",
                               description="Sample a model output over two inputs, the rest at a trim point "
                                           "(like the paper's Figure 18); writes CSV and PNG.")
-    f.add_argument("--nacelle-deg", type=float, default=30.0)
+    f.add_argument("--nacelle-deg", type=float, default=30.0,
+                   help="nacelle angle of the trim point, deg (0 helicopter .. 90 airplane; default 30)")
     f.add_argument("--airspeed-mps", type=float, default=60.0, help="trim airspeed the other inputs are held at")
     f.add_argument("--x", default="airspeed",
                    help="first input, or airspeed (u, v, w scaled at the trim angle of attack; default)")
-    f.add_argument("--x-range", type=float, nargs=2, default=(37.9, 79.6), metavar=("LO", "HI"))
+    f.add_argument("--x-range", type=float, nargs=2, default=(37.9, 79.6), metavar=("LO", "HI"),
+                   help="range of the first input in its unit (default 37.9 79.6 m/s, the paper's)")
     f.add_argument("--y", default="delta_lon", help="second input, default delta_lon")
-    f.add_argument("--y-range", type=float, nargs=2, default=(-15.0, 15.0), metavar=("LO", "HI"))
-    f.add_argument("--nx", type=int, default=42)
-    f.add_argument("--ny", type=int, default=31)
-    f.add_argument("--output", default="q_dot")
-    f.add_argument("--csv", default="field.csv")
+    f.add_argument("--y-range", type=float, nargs=2, default=(-15.0, 15.0), metavar=("LO", "HI"),
+                   help="range of the second input in its unit (default -15 15 deg)")
+    f.add_argument("--nx", type=int, default=42, help="grid points along the first input (default 42)")
+    f.add_argument("--ny", type=int, default=31, help="grid points along the second input (default 31)")
+    f.add_argument("--output", default="q_dot", help="model output to sample (default q_dot)")
+    f.add_argument("--csv", default="field.csv", help="CSV path (default field.csv)")
     f.add_argument("--png", default="field.png", help="PNG path ('' for none)")
     f.set_defaults(func=cmd_field)
 
@@ -245,7 +267,7 @@ def register(subparsers) -> None:
                               description="Compute every row of the validation table "
                                           "(reference/xv15-validation.md) with the model as flown "
                                           "(pilot controls, mixer, governor, flaps): published value, "
-                                          "model value, ratio, within 15 %%.")
+                                          "model value, ratio, within 15 %.")
     v.add_argument("--json", action="store_true",
                    help="print {rows: [{quantity, condition, published, model, ratio, within_15pct, ...}], summary}")
     v.add_argument("--png", default="", help="also write the figure (corridor, power, pitch control power)")

@@ -176,7 +176,8 @@ class Plant:
                 i, j = np.argwhere(out)[0]
                 v = self.inputs[j]
                 raise PlantError(
-                    f"plant {self.name!r}: input {v.name!r} of point {i} is {x[i, j]} {v.unit}, "
+                    f"plant {self.name!r}: input {v.name!r} of point {i} is {x[i, j]}"
+                    f"{'' if v.unit in ('', '-') else ' ' + v.unit}, "
                     f"outside its range [{v.lower}, {v.upper}] "
                     f"({int(out.any(axis=1).sum())} point(s) out of range)"
                 )

@@ -56,7 +56,7 @@ from .inverse import solve_inverse
 from .rbf import RBFNetwork
 
 __all__ = ["PILOT_NAMES", "NETWORK_INPUTS", "NETWORK_OUTPUTS", "mix", "unmix_trim", "Gains", "NDIController",
-           "NetworkInverse", "TrueInverse", "Guidance", "corridor_trims", "train_loop_network", "ControlOutput"]
+           "NetworkInverse", "TrueInverse", "Guidance", "corridor_trims", "train_loop_network", "check_loop_network", "ControlOutput"]
 
 PILOT_NAMES = ("s_lat", "s_lon", "s_ped")
 NETWORK_INPUTS = ("airspeed", "delta_IS") + PILOT_NAMES
@@ -211,6 +211,15 @@ def train_loop_network(trims, *, n_samples: int = 600, pattern: str = "corridor"
 
 
 # ----------------------------------------------------------------------------- inverses
+
+def check_loop_network(network: RBFNetwork, source: str = "the loop network") -> None:
+    """The loop's network must map NETWORK_INPUTS -> NETWORK_OUTPUTS (by name, in order)."""
+    if (list(network.input_names) != list(NETWORK_INPUTS)
+            or list(network.output_names) != list(NETWORK_OUTPUTS)):
+        raise ValueError(f"{source} must map {list(NETWORK_INPUTS)} -> {list(NETWORK_OUTPUTS)}, "
+                         f"got {network.input_names} -> {network.output_names}")
+
+
 class NetworkInverse:
     """The inverse on a network of (p', q', r') over NETWORK_INPUTS.
 
@@ -232,10 +241,7 @@ class NetworkInverse:
     def __init__(self, network: RBFNetwork | None = None, label: str = "network", *, solver=None, predictor=None,
                  bounds=None):
         if network is not None:
-            if (list(network.input_names) != list(NETWORK_INPUTS)
-                    or list(network.output_names) != list(NETWORK_OUTPUTS)):
-                raise ValueError(f"the loop network must map {list(NETWORK_INPUTS)} -> {list(NETWORK_OUTPUTS)}, "
-                                 f"got {network.input_names} -> {network.output_names}")
+            check_loop_network(network)
             bounds = network.bounds
         elif solver is None or predictor is None or bounds is None:
             raise ValueError("give a network, or a solver, a predictor and the network's bounds")

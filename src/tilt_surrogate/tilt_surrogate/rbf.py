@@ -79,6 +79,9 @@ FILE_VERSION = 2  # 2: per-neuron widths ("widths") and training.width_method; 1
 WIDTH_RANGE = (1e-6, 1e6)
 #: The most an input's |bound| may be in a network file (its span must stay finite).
 MAX_ABS_BOUND = 1e150
+#: Beyond this many (largest) widths from every centre along one input a point's basis
+#: outputs are all exactly 0 (exp(-800) underflows), so predict may move it in to there.
+FAR_WIDTHS = 40.0
 
 
 class NetworkFileError(ValueError):
@@ -282,11 +285,20 @@ class RBFNetwork:
             raise ValueError("network inputs contain NaN or infinite values")
         return X
 
+    def _scaled_points(self, X: np.ndarray):
+        """Normalized, width-scaled points and centres. A coordinate more than
+        FAR_WIDTHS widths outside every centre is moved in to that distance: every
+        Gaussian is exactly 0 there either way (exp(-0.5 * 40^2) underflows), so the
+        outputs are unchanged, and points far out (1e200) no longer overflow the squares."""
+        a = self._scale
+        Zs, Cs = self._normalize(X) / a, self.centers_ / a
+        far = FAR_WIDTHS * float(np.max(self.width_))
+        return np.clip(Zs, Cs.min(axis=0) - far, Cs.max(axis=0) + far), Cs
+
     def predict(self, X) -> np.ndarray:
         """``Y[N, k]`` at ``X[N, d]`` (physical units), eq. (15)."""
         X = self._check_inputs(X)
-        a = self._scale
-        H = _design(self._normalize(X) / a, self.centers_ / a, self.width_)
+        H = _design(*self._scaled_points(X), self.width_)
         return H @ self.weights_ + self.bias_
 
     def jacobian(self, X) -> np.ndarray:
@@ -295,10 +307,10 @@ class RBFNetwork:
         dh_j/dz = -h_j (z - c_j) / s_j^2, and dz/dx = 1 / (upper - lower).
         """
         X = self._check_inputs(X)
-        Z = self._normalize(X)
+        Zs, Cs = self._scaled_points(X)
         w2 = np.broadcast_to(np.asarray(self.width_, dtype=float) ** 2, (self.n_neurons,))
         a = self._scale
-        diff = (Z[:, None, :] - self.centers_[None, :, :]) / a  # (N, M, d), scaled
+        diff = Zs[:, None, :] - Cs[None, :, :]  # (N, M, d), scaled
         H = np.exp(-0.5 * np.sum(diff**2, axis=2) / w2)  # (N, M)
         dH = -(H[:, :, None] * diff / a) / w2[None, :, None]  # (N, M, d)
         J = np.einsum("mk,nmd->nkd", self.weights_, dH)
@@ -332,11 +344,20 @@ class RBFNetwork:
     @classmethod
     def from_dict(cls, data: dict, *, source: str = "network data") -> "RBFNetwork":
         if not isinstance(data, dict) or data.get("format") != FILE_FORMAT:
-            raise NetworkFileError(f"{source} is not a {FILE_FORMAT} file (format field is "
-                                   f"{data.get('format') if isinstance(data, dict) else type(data).__name__!r})")
+            raise NetworkFileError(f"{source} is not a {FILE_FORMAT} file " + (
+                f"(format field is {data.get('format')!r})" if isinstance(data, dict)
+                else f"(it holds a JSON {type(data).__name__}, not an object)"))
         version = data.get("version")
-        if not isinstance(version, int):
-            raise NetworkFileError(f"{source}: version field missing or not an integer")
+        if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+            raise NetworkFileError(f"{source}: version field missing or not a whole number >= 1 "
+                                   f"(got {version!r})")
+        newer = [key for key in ("widths", "input_scale") if key in data]
+        if version < 2 and newer:
+            raise NetworkFileError(f"{source} says version {version} but holds {', '.join(newer)} "
+                                   f"(version 2 fields): the file is inconsistent")
+        basis = data.get("basis", "gaussian")
+        if not (isinstance(basis, str) and basis.startswith("gaussian")):
+            raise NetworkFileError(f"{source} has basis {basis!r}; this suite reads Gaussian networks only")
         if version > FILE_VERSION:
             raise NetworkFileError(f"{source} is version {version}, newer than this suite reads "
                                    f"(up to {FILE_VERSION}); upgrade tilt_surrogate")
@@ -406,6 +427,9 @@ class RBFNetwork:
         for arr in (net.centers_, net.weights_, net.bias_):
             if not np.all(np.isfinite(arr)):
                 raise NetworkFileError(f"{source} holds NaN or infinite parameters")
+            if arr.size and float(np.max(np.abs(arr))) > MAX_ABS_BOUND:
+                raise NetworkFileError(f"{source} holds a centre, weight or bias beyond +-{MAX_ABS_BOUND:g} "
+                                       f"(its predictions would overflow)")
         return net
 
     def save(self, path) -> None:
@@ -431,6 +455,8 @@ class RBFNetwork:
             data = json.loads(raw.decode("utf-8"))
         except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise NetworkFileError(f"network file {path} is truncated or not JSON ({exc})") from exc
+        except RecursionError:
+            raise NetworkFileError(f"network file {path} is nested too deeply to be a network file") from None
         return cls.from_dict(data, source=f"network file {path}")
 
     def __repr__(self) -> str:

@@ -4,7 +4,7 @@
     tiltrotor bag compare A B [--png PATH] [--json]
     tiltrotor bag replay FILE [--network NET] [--via-node] [--json]
 
-FILE may be a run folder (its run.mcap is used). Records are only read, never written.
+FILE may be a run folder (its run.mcap is used) or a rosbag2 folder (its one .mcap file). Records are only read, never written.
 Warnings (a record cut short, an unknown schema) go to stderr; errors print one line and
 exit with status 2.
 """
@@ -30,8 +30,19 @@ __all__ = ["register", "info", "compare", "replay"]
 
 # ----------------------------------------------------------------------------- helpers
 def _path(p) -> Path:
+    """A record file, or a folder: a run folder's run.mcap, else the one .mcap file of a
+    rosbag2 folder (``ros2 bag record -s mcap -o NAME`` writes NAME/NAME_0.mcap beside
+    metadata.yaml)."""
     p = Path(p)
-    return p / "run.mcap" if p.is_dir() else p
+    if not p.is_dir() or (p / "run.mcap").exists():
+        return p / "run.mcap" if p.is_dir() else p
+    found = sorted(p.glob("*.mcap"))
+    if len(found) == 1:
+        return found[0]
+    if len(found) > 1:
+        raise ValueError(f"{p} holds {len(found)} .mcap files ({', '.join(f.name for f in found[:4])}"
+                         f"{', ...' if len(found) > 4 else ''}); name one")
+    return p / "run.mcap"
 
 
 def _read(path):
@@ -437,24 +448,24 @@ def register(subparsers) -> None:
     p.set_defaults(func=lambda a: (p.print_help(), EXIT_ERROR)[1])
 
     q = sub.add_parser("info", help="topics, counts, the run's configuration and results")
-    q.add_argument("file", help="run.mcap (or its run folder)")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("file", help="run.mcap, its run folder, or a rosbag2 folder holding one .mcap")
+    q.add_argument("--json", action="store_true", help="print the summary as one JSON object on stdout")
     q.set_defaults(func=_guard(cmd_info))
 
     q = sub.add_parser("compare", help="two runs side by side: configurations, results, curves, error maps")
-    q.add_argument("a")
-    q.add_argument("b")
+    q.add_argument("a", help="first record (run.mcap or a folder, as for info)")
+    q.add_argument("b", help="second record")
     q.add_argument("--png", help="write a PNG of the elite curves (and the error-map difference) to PATH (default: no PNG)")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the comparison as one JSON object on stdout")
     q.set_defaults(func=_guard(cmd_compare))
 
     q = sub.add_parser("replay", help="feed recorded inputs through a network; error against recorded truth")
-    q.add_argument("file")
+    q.add_argument("file", help="record to replay (run.mcap or a folder, as for info)")
     q.add_argument("--network", help="network file (default: the network recorded in FILE)")
     q.add_argument("--via-node", action="store_true",
                    help="predict through the surrogate node's predict_forward service (an in-process node "
                         "serving the network; needs ROS 2) instead of offline")
-    q.add_argument("--json", action="store_true")
+    q.add_argument("--json", action="store_true", help="print the replay's result as one JSON object on stdout")
     q.set_defaults(func=_guard(cmd_replay))
 
 

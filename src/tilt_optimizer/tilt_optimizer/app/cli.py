@@ -21,7 +21,7 @@ from tilt_msgs_py.jsonutil import dumps
 
 from tilt_optimizer import __version__
 
-from .common import EXIT_USAGE, METHODS, WIDTH_METHODS, finite_float, int_list, one_line_error, positive, summary_line
+from .common import EXIT_USAGE, METHODS, WIDTH_METHODS, finite_float, int_list, one_line_error, positive, seed_type, summary_line
 
 
 def cmd_optimize(args) -> int:
@@ -54,8 +54,13 @@ def cmd_optimize(args) -> int:
         if not args.quiet:
             if args.optimize_spread:
                 sys.stderr.write("tiltrotor optimize: --optimize-spread is deprecated, it means --width joint\n")
+            given = [f"N = {settings.samples}" if settings.samples != settings.case.n_samples else "",
+                     f"{settings.particles} particles" if settings.particles != settings.case.n_particles else "",
+                     f"{settings.generations} generations" if args.generations is not None else ""]
+            given = ", ".join(v for v in given if v)
             sys.stderr.write(f"tiltrotor optimize {settings.case.name}: {settings.case.description} "
-                             f"(width {settings.width}, optimizer {settings.method})\n")
+                             f"({'here ' + given + '; ' if given else ''}width {settings.width}, "
+                             f"optimizer {settings.method})\n")
         output = RunOutput(folder=args.out, force=args.force, record=not args.no_record,
                            figures=not args.no_figures, workers=args.workers)
         result = run_case(settings, output,
@@ -83,7 +88,10 @@ def cmd_cases(args) -> int:
 def _cmd_method_study(args) -> int:
     from tilt_optimizer.run.study_methods import run_method_study
 
-    methods = tuple(m.strip() for m in (args.methods or ",".join(METHODS)).split(",") if m.strip())
+    methods = tuple(m.strip() for m in (",".join(METHODS) if args.methods is None else args.methods).split(",")
+                    if m.strip())
+    if not methods:
+        raise ValueError(f"--methods names no method; give some of {','.join(METHODS)}")
     cases = args.cases or [args.case]
     folder = None
     if args.out:  # refused before the runs, not after them
@@ -91,7 +99,7 @@ def _cmd_method_study(args) -> int:
 
         from tilt_optimizer.run.runner import prepare_run_dir
 
-        folder = prepare_run_dir(Path(args.out), force=args.force)
+        folder = prepare_run_dir(Path(args.out), force=args.force, command="tiltrotor study", what="output folder")
     result = run_method_study(cases, methods=methods, seeds=args.seeds, seed=args.seed, width=args.width,
                               generations=args.generations, quiet=args.quiet)
     if folder is not None:
@@ -117,7 +125,7 @@ def _cmd_method_study(args) -> int:
 
 
 def cmd_study(args) -> int:
-    if args.methods or args.cases:
+    if args.methods is not None or args.cases:
         return _cmd_method_study(args)
     from tilt_optimizer.run.study import run_study
 
@@ -161,9 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--samples", type=positive("--samples"), help="N, samples in the pattern (default: the case's)")
     p.add_argument("--particles", type=positive("--particles"), help="swarm size (default 20, Table 1)")
     p.add_argument("--generations", type=positive("--generations"), help="generations (default 200, Table 1)")
-    p.add_argument("--step", type=finite_float("--step", 0.0),
+    p.add_argument("--step", type=finite_float("--step", 0.0, shown="(0, 100]"),  # above 100: RunSettings.check
                    help="RK4 step h of eq. (20), in (0, 100] (default: see docs/method.md)")
-    p.add_argument("--seed", type=int, default=0, help="master seed; same seed, same numbers (default 0)")
+    p.add_argument("--seed", type=seed_type(), default=0, help="master seed; same seed, same numbers (default 0)")
     p.add_argument("--random-draws", type=positive("--random-draws"), default=30, help="random patterns in the baseline (default 30)")
     p.add_argument("--bounds", help="for module:function plants: 'lo,hi;lo,hi;...' per input")
     p.add_argument("--grid", type=positive("--grid"), help="for module:function plants: validation grid points per input")
@@ -221,7 +229,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=positive("--repeats"), default=3, help="runs per setting (paper: 30; default 3)")
     p.add_argument("--generations", type=positive("--generations"),
                    help="generations per run (default 200; the comparison: the case's)")
-    p.add_argument("--seed", type=int, default=0, help="first seed; repeat r uses seed + r (default 0)")
+    p.add_argument("--seed", type=seed_type(), default=0, help="first seed; repeat r uses seed + r (default 0)")
     p.add_argument("--out", help="output folder (default runs/study_<case>_<time>)")
     p.add_argument("--force", action="store_true", help="write into a folder that already holds files")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")

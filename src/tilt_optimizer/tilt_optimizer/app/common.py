@@ -44,9 +44,20 @@ def positive(name, high=None, *, low=1):
     return parse
 
 
-def finite_float(name, low=None, high=None, *, low_open=True):
+#: seeds are uint32 (the RunCase service and OptimizerProgress carry them as such), so every
+#: command takes the same range and a run can always be repeated through the nodes
+SEED_MAX = 2**32 - 1
+
+
+def seed_type(name="--seed"):
+    """An argparse type: a seed, a whole number 0 .. 2**32 - 1."""
+    return positive(name, SEED_MAX, low=0)
+
+
+def finite_float(name, low=None, high=None, *, low_open=True, shown=None):
     """An argparse type: a finite number (no nan, inf) within ``(low, high]`` (``[low, high]``
-    with ``low_open=False``); either limit may be None."""
+    with ``low_open=False``); either limit may be None. ``shown``: the range the refusal
+    names, where a later check narrows it (e.g. "(0, 100]")."""
     def parse(text):
         try:
             v = float(text)
@@ -57,7 +68,8 @@ def finite_float(name, low=None, high=None, *, low_open=True):
         if low is not None and (v <= low if low_open else v < low) or high is not None and v > high:
             lo = "-inf" if low is None else f"{low:g}"
             hi = "inf" if high is None else f"{high:g}"
-            raise argparse.ArgumentTypeError(f"{name} must be in {'(' if low_open else '['}{lo}, {hi}], got {v:g}")
+            rng = shown or f"{'(' if low_open else '['}{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"{name} must be in {rng}, got {v:g}")
         return v
     return parse
 

@@ -57,16 +57,30 @@ def _training_points(scenario, every_s: float = 4.0):
     return pts
 
 
-def _networks(scenario, args, out: Path, say):
+def _given_networks(args) -> dict:
+    """The networks named by --network / --random-network, loaded and checked before any
+    work is done or any file written."""
     from tilt_surrogate import ndi
     from tilt_surrogate.rbf import RBFNetwork
 
     nets = {}
-    trims = None
-    for key, path_arg, pattern, fname in (("network", args.network, "corridor", "network.json"),
-                                          ("random", args.random_network, "random", "network_random.json")):
+    for key, path_arg, option in (("network", args.network, "--network"),
+                                  ("random", args.random_network, "--random-network")):
         if path_arg:
             nets[key] = RBFNetwork.load(path_arg)
+            ndi.check_loop_network(nets[key], f"{option} {path_arg}")
+    return nets
+
+
+def _networks(scenario, args, out: Path, say, given: dict):
+    from tilt_surrogate import ndi
+
+    nets = {}
+    trims = None
+    for key, pattern, fname in (("network", "corridor", "network.json"),
+                                ("random", "random", "network_random.json")):
+        if key in given:
+            nets[key] = given[key]
         else:
             if trims is None:
                 say("trimming the model along the corridor ...")
@@ -297,7 +311,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _arguments(p):
-    from .common import finite_float, positive
+    from .common import finite_float, positive, seed_type
 
     p.add_argument("scenario", help="scenario name (a file shipped in tilt_surrogate/scenarios/NAME.yaml) or a YAML file")
     p.add_argument("--controller", choices=("network", "true", "random"), default="network",
@@ -309,7 +323,7 @@ def _arguments(p):
                    "their RMS figures)")
     p.add_argument("--out", type=Path, default=None, help="output folder (default runs/fly-SCENARIO)")
     p.add_argument("--force", action="store_true", help="write into an output folder that already holds files")
-    p.add_argument("--seed", type=int, default=0, help="seed of the networks' sample patterns")
+    p.add_argument("--seed", type=seed_type(), default=0, help="seed of the networks' sample patterns")
     p.add_argument("--samples", type=positive("--samples", 5000, low=10), default=600,
                    help="training samples per network")
     p.add_argument("--network", type=Path, default=None, help="corridor network file (skip training)")
@@ -349,9 +363,10 @@ def _run(args) -> int:
         raise ValueError(f"--out {out} exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not args.force:
         raise ValueError(f"--out {out} already holds files; use --force to overwrite them")
+    given = _given_networks(args)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    nets = _networks(scenario, args, out, say)
+    nets = _networks(scenario, args, out, say, given)
     extra = ()
     if args.processes:
         from .common import native_stdout_to_stderr

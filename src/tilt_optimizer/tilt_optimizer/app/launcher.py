@@ -339,6 +339,12 @@ def _cmd_launch(args) -> int:
             options[key] = getattr(args, key)
     if args.no_figures:
         options["figures"] = False
+    if args.out is not None:  # checked before any node starts (the optimizer node checks again)
+        out = Path(args.out)
+        if out.exists() and (not out.is_dir() or any(out.iterdir())):
+            raise ValueError(f"--out {out} " + ("is not a folder" if not out.is_dir() else
+                             "already holds files; tiltrotor launch writes a new or empty folder (to continue "
+                             "or overwrite a run there use tiltrotor optimize --resume / --force)"))
     with native_stdout_to_stderr():  # DDS messages never mix into the report on stdout
         report = launch(args.case, seed=args.seed, in_process=args.in_process, model_nodes=args.model_nodes,
                         options=options, out_dir=args.out, timeout_s=args.timeout, quiet=args.quiet,
@@ -353,13 +359,13 @@ def _cmd_launch(args) -> int:
 
 
 def register(sub) -> None:
-    from .common import METHODS, WIDTH_METHODS, positive
+    from .common import METHODS, WIDTH_METHODS, finite_float, positive, seed_type
 
     p = sub.add_parser("launch", help="run a case through the ROS 2 node suite (model, optimizer, surrogate)",
                        description=__doc__.replace("``", "'"),
                        formatter_class=__import__("argparse").RawDescriptionHelpFormatter)
     p.add_argument("case", help="case name (see 'tiltrotor cases')")
-    p.add_argument("--seed", type=int, default=0, help="master seed (default 0); same seed, same numbers")
+    p.add_argument("--seed", type=seed_type(), default=0, help="master seed (default 0); same seed, same numbers")
     p.add_argument("--in-process", action="store_true", help="all nodes in one executor in this process")
     p.add_argument("--model-nodes", type=int, default=1, help="spread each generation over K model nodes")
     p.add_argument("--samples", type=positive("--samples"), help="N, samples in the pattern (default: the case's)")
@@ -369,7 +375,7 @@ def register(sub) -> None:
     p.add_argument("--method", choices=METHODS, help="optimizer, as 'tiltrotor optimize --method'")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.add_argument("--out", help="run folder (default: runs/<case>_seed<S>_<time>)")
-    p.add_argument("--timeout", type=float, default=900.0, help="s to wait for the run (default 900)")
+    p.add_argument("--timeout", type=finite_float("--timeout", 0), default=900.0, help="s to wait for the run (default 900)")
     p.add_argument("--namespace", help="ROS namespace of this launch's nodes (default /tilt_<pid>_<n>, "
                                        "so launches on one ROS_DOMAIN_ID never mix)")
     p.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")

@@ -183,7 +183,7 @@ def cmd_simulate(args) -> int:
     if report is not None:
         out["optimized_mse"] = report["optimized"]["mse"]
         out["random_mse_mean"] = report["baselines"]["random"]["mse_mean"]
-    out["files"].append(f"{stem}.mcap")
+    out["files"] += [f"{stem}.mcap", name]
     recorder.result(to_jsonable(out), time_response=history)
     recorder.close()
     with open(run_dir / name, "w") as fh:
@@ -204,12 +204,14 @@ def cmd_simulate(args) -> int:
 def register(sub) -> None:
     import argparse
 
+    from .common import positive, seed_type
+
     p = sub.add_parser("simulate", help="short-period time response and dynamic-inversion loop (XV-15)",
                        description=__doc__.replace("``", "'"), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("which", choices=["short-period", "ndi"], help="the time response or the NDI loop")
-    p.add_argument("--seed", type=int, default=0, help="seed of the optimization (default 0)")
+    p.add_argument("--seed", type=seed_type(), default=0, help="seed of the optimization (default 0)")
     p.add_argument("--run", help="use the networks of an earlier xv15-short-period run folder")
-    p.add_argument("--generations", type=int, help="DPSORK generations when optimizing (default 200)")
+    p.add_argument("--generations", type=positive("--generations"), help="DPSORK generations when optimizing (default 200)")
     p.add_argument("--out", help="run folder for the optimization (default runs/...)")
     p.add_argument("--force", action="store_true", help="overwrite earlier simulation files in the run folder")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")

@@ -73,16 +73,19 @@ class RunFolderError(RuntimeError):
     """The run folder exists and holds files, and ``force`` was not given."""
 
 
-def prepare_run_dir(out_dir, *, force: bool = False) -> Path:
+def prepare_run_dir(out_dir, *, force: bool = False, command: str = "tiltrotor optimize",
+                    what: str = "run folder") -> Path:
+    """Make the output folder; one that holds files only with ``force`` (``command`` and
+    ``what`` name the command and the folder in the refusal)."""
     path = Path(out_dir)
     if path.exists():
         if not path.is_dir():
             raise RunFolderError(f"{path} exists and is not a folder")
         if any(path.iterdir()) and not force:
-            hint = (f"; it holds a run record: continue or finish that run with --resume {path}, "
-                    if (path / "run.mcap").exists() else "; ")
-            raise RunFolderError(f"run folder {path} already holds files{hint}give another folder, or overwrite "
-                                 f"them with --force (tiltrotor optimize)")
+            hint = (f"; it holds a run record: continue or finish that run with {command} --resume {path}, "
+                    if command == "tiltrotor optimize" and (path / "run.mcap").exists() else "; ")
+            raise RunFolderError(f"{what} {path} already holds files{hint}give another folder, or overwrite "
+                                 f"them with {command} --force")
     path.mkdir(parents=True, exist_ok=True)
     return path
 
@@ -487,6 +490,7 @@ def _run(settings, output, plant, recorder, run_dir, *, model, resumed, on_gener
             from . import figures as figs
 
             report["figures"] = figs.write_run_figures(run_dir, case, problem, scores, report, sim)
+        _remove_stale_files(run_dir, report)
         write_atomic(run_dir / "report.json", dumps(report, indent=1) + "\n")
     if recorder is not None:
         recorder.result(report, scores=scores, problem=problem, time_response=sim)
@@ -505,6 +509,21 @@ def run_files(report: dict) -> list[str]:
     figures = report.get("figures")
     names += [str(f) for f in figures] if isinstance(figures, list) else []
     return names + ["report.json"]
+
+
+#: every file a run may write (run_files names those of one report); with --force, the ones
+#: of an earlier run in the folder that this run does not write again are removed, so the
+#: folder never mixes two runs (e.g. old figures beside a --no-figures run's report)
+RUN_FILE_NAMES = ("network.json", "network_random.json", "pattern.csv", "time_response.csv", "report.json",
+                  "field.png", "error_map.png", "convergence.png", "pattern.png", "time_response.png",
+                  "phase_portrait.png")
+
+
+def _remove_stale_files(run_dir: Path, report: dict) -> None:
+    keep = set(run_files(report))
+    for name in RUN_FILE_NAMES:
+        if name not in keep and (run_dir / name).is_file():
+            (run_dir / name).unlink()
 
 
 def write_atomic(path: Path, text: str) -> None:
