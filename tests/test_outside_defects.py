@@ -4,6 +4,7 @@ another run's figures left beside a --force run, network files of impossible ver
 rosbag2 folders, and messages naming options a command does not have."""
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,22 +59,37 @@ def test_a_step_outside_its_range_names_the_range_it_has(step, capsys, tmp_path)
     assert not (tmp_path / "r").exists()
 
 
-def test_trim_refuses_a_non_finite_elevator_gearing_and_writes_strict_json(capsys):
+def test_trim_refuses_a_non_finite_elevator_gearing(capsys):
     assert model_cli.main(["trim", "--nacelle-deg", "30", "--airspeed-mps", "60",
                            "--elevator-gearing", "inf", "--json"]) == 2
     out, err = capsys.readouterr()
     assert out == "" and err.strip() == ("tiltrotor trim: error: --elevator-gearing must be a finite number "
                                          "within -10..10 deg per deg, got inf")
-    # a trim that does not exist is still reported, with null (not NaN / Infinity) where no number is
-    assert model_cli.main(["trim", "--nacelle-deg", "0", "--airspeed-mps", "140", "--json"]) == 1
-    out = capsys.readouterr().out
-    json.loads(out, parse_constant=lambda c: pytest.fail(f"non-standard JSON token {c}"))
 
 
-def test_trim_corridor_does_not_silently_drop_a_point(capsys):
+def test_a_failed_trim_is_reported_as_strict_json(capsys, monkeypatch):
+    import tilt_model.xv15 as xv15
+
+    class NoTrim:
+        converged, message = False, "no trim: the rotor inflow did not converge"
+
+        def to_dict(self):
+            return {"converged": False, "residual": float("inf"), "controls": {"delta_ele": float("nan")}}
+
+    monkeypatch.setattr(xv15, "trim", lambda *a, **k: NoTrim())
+    assert model_cli.main(["trim", "--nacelle-deg", "30", "--airspeed-mps", "60", "--json"]) == 1
+    out, err = capsys.readouterr()
+    doc = json.loads(out, parse_constant=lambda c: pytest.fail(f"non-standard JSON token {c}"))
+    assert doc["residual"] is None and doc["controls"]["delta_ele"] is None
+    assert err.strip().endswith("tiltrotor trim: no trim: the rotor inflow did not converge")
+
+
+def test_trim_corridor_does_not_silently_drop_a_point_or_a_gearing(capsys):
     assert model_cli.main(["trim", "--corridor", "--nacelle-deg", "45", "--airspeed-mps", "70"]) == 2
     err = capsys.readouterr().err
     assert "drop --nacelle-deg and --airspeed-mps" in err and "trimming" not in err
+    assert model_cli.main(["trim", "--corridor", "--elevator-gearing", "nan"]) == 2
+    assert "drop --elevator-gearing" in capsys.readouterr().err
 
 
 def test_field_checks_its_output_paths_before_computing(capsys, tmp_path):
@@ -108,13 +124,30 @@ def test_force_without_figures_removes_the_earlier_runs_figures(peaks_run, tmp_p
     assert (folder / "notes.txt").read_text() == "mine"
 
 
+def test_force_without_a_record_removes_the_earlier_runs_record(peaks_run, capsys, tmp_path):
+    folder = tmp_path / "rr"
+    shutil.copytree(peaks_run, folder)
+    rc = main(["optimize", "vanderpol", "--seed", "2", "--generations", "2", "--particles", "4",
+               "--random-draws", "2", "--no-figures", "--no-record", "--out", str(folder), "--force", "--quiet"])
+    assert rc == 0 and not (folder / "run.mcap").exists()
+    code, _, err = _cli(capsys, "bag", "info", str(folder))
+    assert code == 2 and "without run.mcap or any .mcap file" in err
+
+
+@pytest.mark.parametrize("argv", [["study", "peaks20", "--methods", "dpsork", "--seeds", "2"],
+                                  ["study", "--repeats", "3"]])
+def test_a_study_does_not_run_seeds_past_uint32(argv, capsys):
+    code, _, err = _cli(capsys, *argv, "--seed", str(2**32 - 1))
+    assert code == 2 and "past 4294967295" in err
+
+
 def test_launch_into_a_full_folder_is_refused_before_nodes_start_without_foreign_options(peaks_run, capsys):
     code, _, err = _cli(capsys, "launch", "peaks20", "--generations", "2", "--particles", "4",
                         "--out", str(peaks_run))
     assert code == 2
     line = err.strip().splitlines()[-1]
     assert "already holds files" in line and "tiltrotor launch writes a new or empty folder" in line
-    assert "starting" not in err.lower()
+    assert len(err.strip().splitlines()) == 1  # refused before any node was started (they log)
 
 
 @pytest.mark.parametrize("version, why", [(0, "whole number >= 1"), (-3, "whole number >= 1"),
@@ -143,7 +176,7 @@ def test_network_files_with_foreign_basis_huge_weights_or_deep_nesting_are_refus
     with pytest.raises(NetworkFileError, match=f"{f}.*nested too deeply"):
         RBFNetwork.load(f)
     f.write_text("[1, 2]")
-    with pytest.raises(NetworkFileError, match="JSON list, not an object"):
+    with pytest.raises(NetworkFileError, match="JSON array, not an object"):
         RBFNetwork.load(f)
 
 
@@ -174,3 +207,11 @@ def test_method_study_refuses_an_empty_method_list(capsys):
     code, _, err = _cli(capsys, "study", "--methods", "", "peaks20", "--seeds", "2")
     assert code == 2 and "--methods names no method" in err
 
+
+
+def test_bag_info_says_finished_or_where_a_cut_run_resumes(peaks_run, capsys):
+    cut = Path(__file__).parent / "data" / "run_v1_peaks20_seed5_cut_at_gen3.mcap"
+    for path, want in ((peaks_run, "generations recorded: 3 of 3 (finished)"),
+                       (cut, "(resumable from 3)")):
+        code, out, _ = _cli(capsys, "bag", "info", str(path))
+        assert want in out, out

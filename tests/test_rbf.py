@@ -187,6 +187,43 @@ def test_points_far_outside_give_the_bias_without_overflow(data):
         np.testing.assert_allclose(net.predict(inside), H @ net.weights_ + net.bias_, rtol=1e-12, atol=1e-12)
 
 
+def _old_predict_and_jacobian(net, X):
+    """predict and jacobian as they were before far points were moved in (session 7 code)."""
+    a = net._scale
+    Z = (X - net.lower_) / (net.upper_ - net.lower_)
+    Y = _design(Z / a, net.centers_ / a, net.width_) @ net.weights_ + net.bias_
+    w2 = np.broadcast_to(np.asarray(net.width_, dtype=float) ** 2, (net.n_neurons,))
+    diff = (Z[:, None, :] - net.centers_[None, :, :]) / a
+    H = np.exp(-0.5 * np.sum(diff**2, axis=2) / w2)
+    J = np.einsum("mk,nmd->nkd", net.weights_, -(H[:, :, None] * diff / a) / w2[None, :, None])
+    return Y, J / (net.upper_ - net.lower_)
+
+
+@pytest.mark.parametrize("d", [2, 3])
+def test_moving_far_points_in_changes_no_bit_near_the_box(data, d):
+    """Anisotropic, one width per neuron, both design paths (3 inputs x 80 points x 59
+    neurons passes GEMM_PAIRS): inside the box and up to a box length outside it, predict and
+    jacobian equal the formulas without the clip bit for bit; a network without neurons gives
+    its bias."""
+    rng = np.random.default_rng(11)
+    Xt = rng.uniform(0.0, 1.0, (60, d))
+    net = RBFNetwork(spread=0.3).fit(Xt, np.sin(3 * Xt).sum(axis=1, keepdims=True), bounds=[[0.0, 1.0]] * d)
+    doc = net.to_dict()
+    doc["input_scale"] = [1.37, 0.61, 2.9][:d]
+    doc.pop("width")
+    doc["widths"] = list(rng.uniform(0.05, 0.4, net.n_neurons))
+    net = RBFNetwork.from_dict(doc)
+    X = rng.uniform(-1.0, 2.0, (80, d))
+    Y_old, J_old = _old_predict_and_jacobian(net, X)
+    np.testing.assert_array_equal(net.predict(X), Y_old)
+    np.testing.assert_array_equal(net.jacobian(X), J_old)
+    const = RBFNetwork(spread=0.15, mse_goal=1e-20).fit(Xt, np.full((60, 1), 0.5), bounds=[[0.0, 1.0]] * d)
+    assert const.n_neurons == 0
+    np.testing.assert_array_equal(const.predict(np.vstack([X, np.full((1, d), 1e300)])),
+                                  np.broadcast_to(const.bias_, (81, 1)))
+    assert const.jacobian(X).shape == (80, 1, d)
+
+
 def test_one_spread_per_network_equals_separate_fits():
     rng = np.random.default_rng(5)
     Z = rng.uniform(size=(3, 14, 2))

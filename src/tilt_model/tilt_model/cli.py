@@ -66,18 +66,18 @@ def cmd_corridor(args) -> int:
                   f"{d['alpha_wing_deg']:7.2f} {d['power_total_kW']:6.0f}")
     bad = [r for r in res if not r.converged]
     for r in bad:
-        print(f"tiltrotor: {r.message}", file=sys.stderr)
+        print(f"tiltrotor trim: {r.message}", file=sys.stderr)
     return EXIT_NO_TRIM if bad else EXIT_OK
 
 
 def cmd_trim(args) -> int:
     from .xv15 import trim
     if args.corridor:
-        given = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg), ("airspeed-mps", args.airspeed_mps))
-                 if v is not None]
+        given = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg), ("airspeed-mps", args.airspeed_mps),
+                                       ("elevator-gearing", getattr(args, "gearing_given", None))) if v is not None]
         if given:
-            return _err(f"--corridor trims the paper's corridor points; drop {' and '.join(given)} "
-                        f"(or drop --corridor to trim one point)", "trim")
+            return _err(f"--corridor trims the paper's corridor points at the default gearing; drop "
+                        f"{' and '.join(given)} (or drop --corridor to trim one point)", "trim")
         return cmd_corridor(args)
     try:
         missing = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg),
@@ -103,7 +103,7 @@ def cmd_trim(args) -> int:
               f"C_T/sigma {d['CT_over_sigma']:.4f}, power {d['power_total_kW']:.0f} kW, "
               f"wing alpha {d['alpha_wing_deg']:.2f} deg")
     if not res.converged:
-        print(f"tiltrotor: {res.message}", file=sys.stderr)
+        print(f"tiltrotor trim: {res.message}", file=sys.stderr)
         return EXIT_NO_TRIM
     return EXIT_OK
 
@@ -160,7 +160,7 @@ def cmd_field(args) -> int:
     Z = res.outputs[:, k].reshape(Xg.shape)
     nbad = int((~res.ok).sum())
     if nbad:
-        print(f"tiltrotor: {nbad} point(s) did not converge (NaN in the CSV)", file=sys.stderr)
+        print(f"tiltrotor field: {nbad} point(s) did not converge (NaN in the CSV)", file=sys.stderr)
     try:
         with open(args.csv, "w") as fh:
             fh.write(f"{args.x},{args.y},{args.output},ok\n")
@@ -256,8 +256,8 @@ def register(subparsers) -> None:
     f.add_argument("--y", default="delta_lon", help="second input, default delta_lon")
     f.add_argument("--y-range", type=float, nargs=2, default=(-15.0, 15.0), metavar=("LO", "HI"),
                    help="range of the second input in its unit (default -15 15 deg)")
-    f.add_argument("--nx", type=int, default=42, help="grid points along the first input (default 42)")
-    f.add_argument("--ny", type=int, default=31, help="grid points along the second input (default 31)")
+    f.add_argument("--nx", type=int, default=42, help="grid points along the first input, 2..1000 (default 42)")
+    f.add_argument("--ny", type=int, default=31, help="grid points along the second input, 2..1000 (default 31)")
     f.add_argument("--output", default="q_dot", help="model output to sample (default q_dot)")
     f.add_argument("--csv", default="field.csv", help="CSV path (default field.csv)")
     f.add_argument("--png", default="field.png", help="PNG path ('' for none)")
@@ -279,6 +279,7 @@ def register(subparsers) -> None:
 
 
 def _trim_entry(args) -> int:
+    args.gearing_given = args.elevator_gearing
     if args.elevator_gearing is None:
         from .xv15 import params
         args.elevator_gearing = params.ELEVATOR_GEARING

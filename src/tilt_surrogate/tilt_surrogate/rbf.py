@@ -79,9 +79,14 @@ FILE_VERSION = 2  # 2: per-neuron widths ("widths") and training.width_method; 1
 WIDTH_RANGE = (1e-6, 1e6)
 #: The most an input's |bound| may be in a network file (its span must stay finite).
 MAX_ABS_BOUND = 1e150
+#: The most a centre may be from the input box, in normalized units (box lengths): the
+#: centres are training samples, inside it.
+MAX_ABS_CENTER = 1e6
 #: Beyond this many (largest) widths from every centre along one input a point's basis
-#: outputs are all exactly 0 (exp(-800) underflows), so predict may move it in to there.
+#: outputs are all exactly 0 (exp(-800) underflows), so predict may move it in to there
+#: (RBFNetwork._clipped).
 FAR_WIDTHS = 40.0
+_JSON_TYPES = {list: "array", str: "string", int: "number", float: "number", bool: "boolean", type(None): "null"}
 
 
 class NetworkFileError(ValueError):
@@ -285,20 +290,27 @@ class RBFNetwork:
             raise ValueError("network inputs contain NaN or infinite values")
         return X
 
-    def _scaled_points(self, X: np.ndarray):
-        """Normalized, width-scaled points and centres. A coordinate more than
-        FAR_WIDTHS widths outside every centre is moved in to that distance: every
-        Gaussian is exactly 0 there either way (exp(-0.5 * 40^2) underflows), so the
-        outputs are unchanged, and points far out (1e200) no longer overflow the squares."""
+    def _clipped(self, X: np.ndarray) -> np.ndarray:
+        """Normalized points, each coordinate moved in to at most D widths (scaled by the
+        input's width factor) outside every centre, D = max(FAR_WIDTHS x the largest width,
+        twice the largest |centre| in width-scaled units). Along such a coordinate every
+        Gaussian is exactly 0 either way (exp(-0.5 * 40^2) underflows, and with D that large
+        the matrix-product design's rounding cannot lift it), so the outputs are unchanged,
+        and points far out (1e200) no longer overflow the squares. A point inside the
+        bounds is returned bit for bit."""
+        with np.errstate(over="ignore"):  # |X| near the float maximum: inf, then clipped
+            Z = self._normalize(X)
+        if self.n_neurons == 0:
+            return Z
         a = self._scale
-        Zs, Cs = self._normalize(X) / a, self.centers_ / a
-        far = FAR_WIDTHS * float(np.max(self.width_))
-        return np.clip(Zs, Cs.min(axis=0) - far, Cs.max(axis=0) + far), Cs
+        far = max(FAR_WIDTHS * float(np.max(self.width_)), 2.0 * float(np.max(np.abs(self.centers_ / a))))
+        return np.clip(Z, self.centers_.min(axis=0) - far * a, self.centers_.max(axis=0) + far * a)
 
     def predict(self, X) -> np.ndarray:
         """``Y[N, k]`` at ``X[N, d]`` (physical units), eq. (15)."""
         X = self._check_inputs(X)
-        H = _design(*self._scaled_points(X), self.width_)
+        a = self._scale
+        H = _design(self._clipped(X) / a, self.centers_ / a, self.width_)
         return H @ self.weights_ + self.bias_
 
     def jacobian(self, X) -> np.ndarray:
@@ -307,10 +319,10 @@ class RBFNetwork:
         dh_j/dz = -h_j (z - c_j) / s_j^2, and dz/dx = 1 / (upper - lower).
         """
         X = self._check_inputs(X)
-        Zs, Cs = self._scaled_points(X)
+        Z = self._clipped(X)
         w2 = np.broadcast_to(np.asarray(self.width_, dtype=float) ** 2, (self.n_neurons,))
         a = self._scale
-        diff = Zs[:, None, :] - Cs[None, :, :]  # (N, M, d), scaled
+        diff = (Z[:, None, :] - self.centers_[None, :, :]) / a  # (N, M, d), scaled
         H = np.exp(-0.5 * np.sum(diff**2, axis=2) / w2)  # (N, M)
         dH = -(H[:, :, None] * diff / a) / w2[None, :, None]  # (N, M, d)
         J = np.einsum("mk,nmd->nkd", self.weights_, dH)
@@ -346,7 +358,7 @@ class RBFNetwork:
         if not isinstance(data, dict) or data.get("format") != FILE_FORMAT:
             raise NetworkFileError(f"{source} is not a {FILE_FORMAT} file " + (
                 f"(format field is {data.get('format')!r})" if isinstance(data, dict)
-                else f"(it holds a JSON {type(data).__name__}, not an object)"))
+                else f"(it holds a JSON {_JSON_TYPES.get(type(data), type(data).__name__)}, not an object)"))
         version = data.get("version")
         if not isinstance(version, int) or isinstance(version, bool) or version < 1:
             raise NetworkFileError(f"{source}: version field missing or not a whole number >= 1 "
@@ -355,12 +367,13 @@ class RBFNetwork:
         if version < 2 and newer:
             raise NetworkFileError(f"{source} says version {version} but holds {', '.join(newer)} "
                                    f"(version 2 fields): the file is inconsistent")
-        basis = data.get("basis", "gaussian")
-        if not (isinstance(basis, str) and basis.startswith("gaussian")):
-            raise NetworkFileError(f"{source} has basis {basis!r}; this suite reads Gaussian networks only")
+
         if version > FILE_VERSION:
             raise NetworkFileError(f"{source} is version {version}, newer than this suite reads "
                                    f"(up to {FILE_VERSION}); upgrade tilt_surrogate")
+        basis = data.get("basis", "gaussian")
+        if not (isinstance(basis, str) and basis.lower().startswith("gaussian")):
+            raise NetworkFileError(f"{source} has basis {basis!r}; this suite reads Gaussian networks only")
         try:
             tr = data["training"]
             net = cls(spread=tr["spread"], max_neurons=tr["max_neurons"], mse_goal=tr.get("mse_goal", 0.0),
@@ -430,6 +443,9 @@ class RBFNetwork:
             if arr.size and float(np.max(np.abs(arr))) > MAX_ABS_BOUND:
                 raise NetworkFileError(f"{source} holds a centre, weight or bias beyond +-{MAX_ABS_BOUND:g} "
                                        f"(its predictions would overflow)")
+        if net.centers_.size and float(np.max(np.abs(net.centers_))) > MAX_ABS_CENTER:
+            raise NetworkFileError(f"{source} has a centre {float(np.max(np.abs(net.centers_))):g} box lengths "
+                                   f"from its input box (at most {MAX_ABS_CENTER:g}: centres are samples)")
         return net
 
     def save(self, path) -> None:

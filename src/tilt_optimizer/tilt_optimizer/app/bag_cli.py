@@ -42,7 +42,8 @@ def _path(p) -> Path:
     if len(found) > 1:
         raise ValueError(f"{p} holds {len(found)} .mcap files ({', '.join(f.name for f in found[:4])}"
                          f"{', ...' if len(found) > 4 else ''}); name one")
-    return p / "run.mcap"
+    raise ValueError(f"{p} is a folder without run.mcap or any .mcap file: not a run folder or an MCAP "
+                     f"rosbag2 folder")
 
 
 def _read(path):
@@ -125,6 +126,7 @@ def info(path) -> dict:
         "record_version": rec.record_version,
         "topics": rec.topics,
         "messages": int(sum(t["count"] for t in rec.topics.values())),
+        "finished": bool(rec.result),
         "generations_recorded": rec.last_generation,
         "resumable_generation": max(rec.states) if rec.states else 0,
         "config": _config_view(rec.config),
@@ -154,8 +156,14 @@ def cmd_info(args) -> int:
         if v is not None:
             print(f"  {k:24s} {_fmt(v)}")
     planned = out["config"].get("generations")
-    print(f"generations recorded: {out['generations_recorded']}" + (f" of {planned}" if planned else "")
-          + f" (resumable from {out['resumable_generation']})")
+    if out["generations_recorded"] or planned:
+        resumable = out["resumable_generation"]
+        state = ("finished" if out["finished"] else
+                 f"resumable from {resumable}" if resumable else "no optimizer state: not resumable")
+        print(f"generations recorded: {out['generations_recorded']}" + (f" of {planned}" if planned else "")
+              + f" ({state})")
+    else:
+        print("generations recorded: none (not an optimization run)")
     if out["results"]:
         print("results:")
         for k, v in out["results"].items():

@@ -21,7 +21,7 @@ from tilt_msgs_py.jsonutil import dumps
 
 from tilt_optimizer import __version__
 
-from .common import EXIT_USAGE, METHODS, WIDTH_METHODS, finite_float, int_list, one_line_error, positive, seed_type, summary_line
+from .common import EXIT_USAGE, METHODS, WIDTH_METHODS, SEED_MAX, finite_float, int_list, one_line_error, positive, seed_type, summary_line
 
 
 def cmd_optimize(args) -> int:
@@ -56,7 +56,8 @@ def cmd_optimize(args) -> int:
                 sys.stderr.write("tiltrotor optimize: --optimize-spread is deprecated, it means --width joint\n")
             given = [f"N = {settings.samples}" if settings.samples != settings.case.n_samples else "",
                      f"{settings.particles} particles" if settings.particles != settings.case.n_particles else "",
-                     f"{settings.generations} generations" if args.generations is not None else ""]
+                     f"{settings.generations} generations" if settings.generations != settings.case.generations
+                     else ""]
             given = ", ".join(v for v in given if v)
             sys.stderr.write(f"tiltrotor optimize {settings.case.name}: {settings.case.description} "
                              f"({'here ' + given + '; ' if given else ''}width {settings.width}, "
@@ -124,9 +125,18 @@ def _cmd_method_study(args) -> int:
     return 0
 
 
+def _check_seed_span(first: int, count: int, option: str) -> None:
+    """Seeds first .. first + count - 1 must all be seeds a run accepts (uint32)."""
+    if first + count - 1 > SEED_MAX:
+        raise ValueError(f"--seed {first} with {option} {count} would use seeds up to {first + count - 1}, past "
+                         f"{SEED_MAX} (seeds are uint32); give --seed at most {SEED_MAX - count + 1}")
+
+
 def cmd_study(args) -> int:
     if args.methods is not None or args.cases:
+        _check_seed_span(args.seed, args.seeds, "--seeds")
         return _cmd_method_study(args)
+    _check_seed_span(args.seed, args.repeats, "--repeats")
     from tilt_optimizer.run.study import run_study
 
     result = run_study(

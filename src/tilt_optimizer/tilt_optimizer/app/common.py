@@ -68,8 +68,15 @@ def finite_float(name, low=None, high=None, *, low_open=True, shown=None):
         if low is not None and (v <= low if low_open else v < low) or high is not None and v > high:
             lo = "-inf" if low is None else f"{low:g}"
             hi = "inf" if high is None else f"{high:g}"
-            rng = shown or f"{'(' if low_open else '['}{lo}, {hi}]"
-            raise argparse.ArgumentTypeError(f"{name} must be in {rng}, got {v:g}")
+            if shown:
+                rng = f"in {shown}"
+            elif high is None:
+                rng = f"{'>' if low_open else '>='} {lo}"
+            elif low is None:
+                rng = f"<= {hi}"
+            else:
+                rng = f"in {'(' if low_open else '['}{lo}, {hi}]"
+            raise argparse.ArgumentTypeError(f"{name} must be {rng}, got {v:g}")
         return v
     return parse
 

@@ -168,6 +168,7 @@ def run_case(settings: RunSettings, output: RunOutput | None = None, *, model: P
         with blas_threads(1):
             return _run(settings, output, plant, recorder, run_dir, model=model, resumed=resumed,
                         on_generation=generations,
+                        replacing=run_dir is not None and not (made_dir or was_empty) and resumed is None,
                         workers=default_workers(model) if output.workers is None else int(output.workers))
     except BaseException:
         failed_early = generations.last == 0  # no new generation was recorded
@@ -346,7 +347,8 @@ class _TaskPool:
         return self.results
 
 
-def _run(settings, output, plant, recorder, run_dir, *, model, resumed, on_generation, workers=1) -> RunResult:
+def _run(settings, output, plant, recorder, run_dir, *, model, resumed, on_generation, workers=1,
+         replacing=False) -> RunResult:
     case, seed, n_samples, n_particles = settings.case, settings.seed, settings.samples, settings.particles
     n_generations, h = settings.generations, settings.rk4_step
     if recorder is not None:
@@ -490,7 +492,8 @@ def _run(settings, output, plant, recorder, run_dir, *, model, resumed, on_gener
             from . import figures as figs
 
             report["figures"] = figs.write_run_figures(run_dir, case, problem, scores, report, sim)
-        _remove_stale_files(run_dir, report)
+        if replacing:  # --force into a folder that held files: another run's
+            _remove_stale_files(run_dir, report, recording=recorder is not None)
         write_atomic(run_dir / "report.json", dumps(report, indent=1) + "\n")
     if recorder is not None:
         recorder.result(report, scores=scores, problem=problem, time_response=sim)
@@ -511,16 +514,18 @@ def run_files(report: dict) -> list[str]:
     return names + ["report.json"]
 
 
-#: every file a run may write (run_files names those of one report); with --force, the ones
-#: of an earlier run in the folder that this run does not write again are removed, so the
-#: folder never mixes two runs (e.g. old figures beside a --no-figures run's report)
+#: every file a run (and ``tiltrotor simulate`` on its networks) may write into a run folder;
+#: with --force, the ones of an earlier run that this run does not write again are removed,
+#: so the folder never mixes two runs (old figures or an old run.mcap beside a --no-figures
+#: or --no-record run's report). Files the suite does not write are left alone.
 RUN_FILE_NAMES = ("network.json", "network_random.json", "pattern.csv", "time_response.csv", "report.json",
-                  "field.png", "error_map.png", "convergence.png", "pattern.png", "time_response.png",
-                  "phase_portrait.png")
+                  "run.mcap", "field.png", "error_map.png", "convergence.png", "pattern.png",
+                  "time_response.png", "phase_portrait.png") + tuple(
+                      f"{stem}.{ext}" for stem in ("short_period", "ndi") for ext in ("csv", "png", "json", "mcap"))
 
 
-def _remove_stale_files(run_dir: Path, report: dict) -> None:
-    keep = set(run_files(report))
+def _remove_stale_files(run_dir: Path, report: dict, *, recording: bool) -> None:
+    keep = set(run_files(report)) | ({"run.mcap"} if recording else set())
     for name in RUN_FILE_NAMES:
         if name not in keep and (run_dir / name).is_file():
             (run_dir / name).unlink()
