@@ -215,3 +215,15 @@ def test_bag_info_says_finished_or_where_a_cut_run_resumes(peaks_run, capsys):
                        (cut, "(resumable from 3)")):
         code, out, _ = _cli(capsys, "bag", "info", str(path))
         assert want in out, out
+
+
+def test_an_empty_batch_is_an_empty_answer_from_every_plant_and_outputs_are_named_once():
+    from tilt_model.plant import PlantError
+    from tilt_model.plants import get_plant
+
+    for name in ("xv15-early", "xv15", "peaks"):  # xv15 said "solve_rotor needs at least two rotors"
+        p = get_plant(name)
+        res = p.evaluate_batch(np.empty((0, p.input_dim)))
+        assert res.outputs.shape == (0, p.output_dim) and res.ok.shape == (0,) and res.messages == []
+    with pytest.raises(PlantError, match=r"output\(s\) \['z'\] named more than once"):
+        get_plant("peaks").output_index(["z", "z"])

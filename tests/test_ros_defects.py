@@ -194,6 +194,40 @@ def test_a_late_failing_load_keeps_the_network_and_puts_the_parameter_back(surro
                                   nets["a"].predict(X_IN))
 
 
+def test_a_refused_change_keeps_a_late_load_and_a_refused_set_changes_nothing(surrogate, nets, monkeypatch):
+    """Session 8, from outside: a refused network_file change (here a missing file) made
+    while an accepted one is still being read used to drop that load silently (parameter b,
+    network a, forever); an atomic set with a bad max_batch used to load its network anyway;
+    load_wait_s = inf was accepted and crashed the next change (a timeout past time_t)."""
+    node = surrogate["node"]
+    real = sn.read_network_file
+
+    def slow_b(path, max_bytes):
+        if str(path).endswith("b.json"):
+            time.sleep(1.5)
+        return real(path, max_bytes)
+
+    monkeypatch.setattr(sn, "read_network_file", slow_b)
+    fut = _set_via_service(surrogate, nets["dir"] / "b.json")
+    assert ros_env.spin_until(surrogate["ex"], fut.done, timeout=10.0)
+    assert fut.result().results[0].successful  # accepted, still being read
+    res, _ = _set(node, nets["dir"] / "missing.json")
+    assert res is not None and not res.successful
+    assert ros_env.spin_until(surrogate["ex"], lambda: node.network_file.endswith("b.json"), timeout=10.0)
+    assert node.get_parameter("network_file").value.endswith("b.json")
+    np.testing.assert_array_equal(cv.predict_response_to_arrays(_predict(surrogate, X_IN))[0],
+                                  nets["b"].predict(X_IN))
+    res = node.set_parameters_atomically([Parameter("network_file", value=str(nets["dir"] / "a.json")),
+                                          Parameter("max_batch", value=-3)])
+    assert not res.successful and "max_batch must be at least 1" in res.reason
+    assert node.network_file.endswith("b.json") and node.get_parameter("max_batch").value == 100_000
+    for bad in (float("inf"), float("nan"), 1e12, -1.0):
+        res = node.set_parameters([Parameter("load_wait_s", value=bad)])[0]
+        assert not res.successful and "load_wait_s must be within 0..600 s" in res.reason
+    res, _ = _set(node, nets["dir"] / "a.json")  # back to the fixture's network
+    assert res.successful and node.network_file.endswith("a.json")
+
+
 # ----------------------------------------------------------------------- item 22: domain
 def test_predict_forward_refuses_rows_outside_the_training_domain(surrogate):
     X = np.array([[0.0, 20.0], [0.0, 1e6], [-500.0, 20.0], [1e308, 20.0], [2.0, 22.0]])

@@ -24,7 +24,7 @@ from __future__ import annotations
 import threading
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -34,7 +34,7 @@ from tilt_interfaces.srv import EvaluateModel
 from tilt_model import get_plant, plant_names
 from tilt_model.plant import Plant, PlantError
 from tilt_msgs_py import conversions as cv
-from tilt_msgs_py.ros_setup import spin_node
+from tilt_msgs_py.ros_setup import NodeConfigError, spin_node
 
 __all__ = ["ModelNode", "main", "resolve_plant", "plant_name", "CASE_PLANTS"]
 
@@ -95,6 +95,11 @@ class ModelNode(Node):
                                ParameterDescriptor(description="refuse inputs outside the plant's ranges"))
         self.declare_parameter("publish_batches", True,
                                ParameterDescriptor(description="publish every answered batch on model_batches"))
+        for name in ("plants", "max_batch"):
+            err = self._parameter_error(name, self.get_parameter(name).value)
+            if err:
+                raise NodeConfigError(err)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self._plants: dict[str, Plant] = {}
         self._lock = threading.Lock()
         self.n_requests = 0
@@ -118,6 +123,26 @@ class ModelNode(Node):
                     p = Parameter("plants", Parameter.Type.STRING_ARRAY, fixed)
             out.append(p)
         return out
+
+    @staticmethod
+    def _parameter_error(name: str, value) -> str:
+        if name == "max_batch" and int(value) < 1:
+            return f"max_batch must be at least 1, got {value}"
+        if name == "plants":
+            known = set(plant_names())
+            unknown = [str(v).strip() for v in (value or []) if str(v).strip()
+                       and plant_name(str(v).strip()) not in known]
+            if unknown:
+                return (f"plants names unknown plant(s) {unknown}; known plants are {sorted(known)} "
+                        f"and the cases {sorted(CASE_PLANTS)}")
+        return ""
+
+    def _on_set_parameters(self, params):
+        for p in params:
+            err = self._parameter_error(p.name, p.value)
+            if err:
+                return SetParametersResult(successful=False, reason=err)
+        return SetParametersResult(successful=True)
 
     def allowed_plants(self) -> list[str]:
         value = self.get_parameter("plants").value or []

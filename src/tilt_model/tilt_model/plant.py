@@ -130,6 +130,9 @@ class Plant:
             return np.arange(self.output_dim)
         known = self.output_names
         idx = []
+        twice = sorted({n for n in names if list(names).count(n) > 1})
+        if twice:
+            raise PlantError(f"plant {self.name!r}: output(s) {twice} named more than once")
         for n in names:
             if n not in known:
                 raise PlantError(f"plant {self.name!r} has no output {n!r}; outputs are {known}")
@@ -189,6 +192,8 @@ class Plant:
     def evaluate_batch(self, inputs, *, check_bounds: bool = True) -> BatchResult:
         """Evaluate with a per-point status; never raises for a point that fails."""
         x = self.validate_inputs(inputs, check_bounds=check_bounds)
+        if x.shape[0] == 0:  # nothing to evaluate: the same empty answer from every plant
+            return BatchResult(np.empty((0, self.output_dim)), np.empty(0, dtype=bool), [])
         try:
             res = self._evaluate(x)
         except SystemExit as exc:  # a user's plant must not end the program silently

@@ -63,14 +63,34 @@ def float64_array(values) -> array.array:
 
 
 def _flat(values) -> np.ndarray:
-    if isinstance(values, (array.array, bytes, bytearray, memoryview)):
+    """Flat float64 values. An ``array.array`` or ``memoryview`` is converted by its own type
+    (a 'd' array, what rclpy gives for float64[], without a copy loop); raw ``bytes`` are
+    read as float64 and must be a whole number of them."""
+    if isinstance(values, array.array):
+        if values.typecode == "d":
+            return np.frombuffer(values, dtype=np.float64).copy()
+        return np.asarray(values, dtype=np.float64)
+    if isinstance(values, memoryview):
+        return np.asarray(values, dtype=np.float64).ravel()  # by its format ('f', 'i', ...)
+    if isinstance(values, (bytes, bytearray)):
+        if len(values) % 8:
+            raise ConversionError(f"{len(values)} bytes are not a whole number of float64 values")
         return np.frombuffer(values, dtype=np.float64).copy()
-    return np.asarray(values, dtype=np.float64).ravel()
+    try:
+        return np.asarray(values, dtype=np.float64).ravel()
+    except (TypeError, ValueError) as exc:
+        raise ConversionError(f"cannot read the values as float64: {exc}") from None
+
+
+def _size(value, name: str) -> int:
+    if isinstance(value, bool) or not float(value) == int(value) or int(value) < 0:
+        raise ConversionError(f"{name} must be a whole number >= 0, got {value!r}")
+    return int(value)
 
 
 def to_matrix(flat, rows: int, cols: int) -> np.ndarray:
     """``(rows, cols)`` float array from a row-major flat sequence; checks the size."""
-    rows, cols = int(rows), int(cols)
+    rows, cols = _size(rows, "rows"), _size(cols, "cols")
     a = _flat(flat)
     if a.size != rows * cols:
         raise ConversionError(
@@ -91,6 +111,7 @@ def from_matrix(X) -> tuple[array.array, int, int]:
 
 def to_tensor3(flat, n: int, k: int, d: int) -> np.ndarray:
     """``(n, k, d)`` float array from a row-major flat sequence (e.g. a Jacobian)."""
+    n, k, d = _size(n, "n"), _size(k, "k"), _size(d, "d")
     a = _flat(flat)
     if a.size != n * k * d:
         raise ConversionError(f"{a.size} values cannot be a {n} x {k} x {d} array")

@@ -3,6 +3,7 @@ writes the same MCAP record as the embedded path (same topics, types and ros2msg
 through :class:`tilt_msgs_py.record.RecordWriter`), so ``tiltrotor bag`` reads either.
 
     python -m tilt_msgs_py.ros_recorder OUT.mcap [--topics model_batches optimizer_progress ...]
+        [--ros-args -r __ns:=/suite1]
 
 Subscribed (relative names, so a namespace applies): ``run_config`` (RunConfig),
 ``model_batches`` (ModelBatch), ``optimizer_progress`` (OptimizerProgress), ``network``
@@ -51,19 +52,20 @@ class RecorderNode(Node):
 
     def __init__(self, path, *, topics=SUBSCRIBED, node_name: str = "tilt_recorder", context=None,
                  flush_period_s: float = 1.0):
+        types = _types()
+        unknown = [t for t in topics if t not in types]
+        if unknown:  # checked before the node or the file exists
+            raise ValueError(f"unknown suite topic(s) {', '.join(map(repr, unknown))}; known: {', '.join(types)}")
         super().__init__(node_name, context=context)
         self.path = Path(path)
         self.writer = RecordWriter(self.path)
         self.counts = {t: 0 for t in topics}
         self._dirty = False
-        types = _types()
         reliable = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
         latched = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                              durability=DurabilityPolicy.TRANSIENT_LOCAL)
         self._subs = []
         for t in topics:
-            if t not in types:
-                raise ValueError(f"unknown suite topic {t!r}; known: {', '.join(types)}")
             cls, tname = types[t]
             qos = latched if t in ("network", "run_config") else reliable
             self._subs.append(self.create_subscription(cls, t, self._callback(t, tname), qos))
@@ -97,15 +99,26 @@ class RecorderNode(Node):
 def main(argv=None) -> int:
     import argparse
 
-    p = argparse.ArgumentParser(prog="tilt_recorder", description=__doc__.split("\n\n")[0])
+    from rclpy.utilities import remove_ros_args
+
+    argv = list(sys.argv if argv is None else ["tilt_recorder", *argv])
+    p = argparse.ArgumentParser(prog="tilt_recorder", description=__doc__.split("\n\n")[0],
+                                epilog="ROS arguments follow --ros-args, e.g. --ros-args -r __ns:=/suite1 to "
+                                       "record a namespaced suite")
     p.add_argument("out", help="MCAP file to write (refused if it exists)")
-    p.add_argument("--topics", nargs="+", default=list(SUBSCRIBED))
-    args = p.parse_args(argv)
-    if Path(args.out).exists():
-        sys.stderr.write(f"tilt_recorder: error: {args.out} exists; not writing over it\n")
+    p.add_argument("--topics", nargs="+", default=list(SUBSCRIBED),
+                   help=f"suite topics to record (default: {' '.join(SUBSCRIBED)})")
+    args = p.parse_args(remove_ros_args(argv)[1:])
+    out = Path(args.out)
+    problem = (f"{out} exists; not writing over it" if out.exists() else
+               f"folder {out.parent} does not exist" if not out.parent.is_dir() else
+               next((f"unknown suite topic {t!r}; known: {', '.join(SUBSCRIBED)}" for t in args.topics
+                     if t not in SUBSCRIBED), ""))
+    if problem:
+        sys.stderr.write(f"tilt_recorder: error: {problem}\n")
         return 2
     localhost_default()
-    rclpy.init()
+    rclpy.init(args=argv)
     node = RecorderNode(args.out, topics=args.topics)
     from rclpy.executors import ExternalShutdownException
 

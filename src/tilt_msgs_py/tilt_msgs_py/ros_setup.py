@@ -83,6 +83,11 @@ def spin(executor, context) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
+class NodeConfigError(ValueError):
+    """A node's start-up parameters cannot work (an unknown plant name, a bad size):
+    :func:`spin_node` prints it as one line and exits with status 2."""
+
+
 def spin_node(make_node, args=None, *, threads: int = 0) -> None:
     """``rclpy.init``, build the node, spin until Ctrl-C or shutdown, clean up.
 
@@ -94,7 +99,14 @@ def spin_node(make_node, args=None, *, threads: int = 0) -> None:
     from rclpy.executors import ExternalShutdownException
 
     rclpy.init(args=args)
-    node = make_node()
+    try:
+        node = make_node()
+    except NodeConfigError as exc:
+        import sys
+
+        sys.stderr.write(f"error: {exc}\n")
+        rclpy.shutdown()
+        raise SystemExit(2) from None
     executor = make_executor(threads=threads)
     executor.add_node(node)
     try:

@@ -33,6 +33,9 @@ Parameters
     answer (refused with the reason, or done). A longer read goes on in a thread of its own:
     the change is accepted, the network in service keeps answering until the new one is
     whole, and if the late read fails, ``load_error`` says why and ``network_file`` is put back.
+    A change that is refused (a bad file, or any bad parameter of the same set: every other
+    parameter is checked first) does not cancel a late read an earlier change began.
+    Within 0..600 s.
 
 Threading: ``main`` spins a SingleThreadedExecutor (the fastest round trip; a
 MultiThreadedExecutor added about 0.25 ms to a predict_forward round trip, measured), and
@@ -83,6 +86,8 @@ def service_qos(depth: int = REQUEST_QUEUE_DEPTH) -> QoSProfile:
 
 #: default ``max_file_bytes``: a 10,000-neuron, 18-input network file is about 4 MB
 MAX_FILE_BYTES = 64 * 2**20
+#: the longest load_wait_s (s): a finite wait (threading's timeouts overflow near 9e9 s)
+MAX_LOAD_WAIT_S = 600.0
 
 _KINDS = ((stat.S_ISFIFO, "a FIFO"), (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISDIR, "a folder"), (stat.S_ISSOCK, "a socket"))
@@ -173,7 +178,8 @@ class SurrogateNode(Node):
         self.network_file: str = ""
         self.load_error: str = ""
         self.n_loads = 0
-        self._load_gen = 0
+        self._load_gen = 0  # network_file changes begun
+        self._accepted_gen = 0  # the last one accepted (a refused change does not cancel a pending load)
         self._reverting = False
         self.declare_parameter("load_wait_s", 0.5, ParameterDescriptor(
             description="s a network_file change waits for the file; a longer load goes on in the background"))
@@ -208,10 +214,13 @@ class SurrogateNode(Node):
         except Exception as exc:  # noqa: BLE001 - never lose the old network to a bad file
             return None, f"cannot load network file {path}: {type(exc).__name__}: {exc}"
 
-    def _install(self, net, path: str, error: str) -> str:
-        """Serve ``net`` (or keep the old network and record ``error``); returns the error."""
+    def _install(self, net, path: str, error: str, gen: int | None = None) -> str:
+        """Serve ``net`` (or keep the old network and record ``error``); returns the error.
+        With ``gen`` (a late load), only while no later network_file change was accepted."""
         if net is not None:
             with self._lock:
+                if gen is not None and gen != self._accepted_gen:
+                    return ""  # a later accepted change won while this one was read
                 self.network, self.network_file, self.load_error = net, str(path), ""
                 self.n_loads += 1
             self.get_logger().info(f"loaded {net!r} from {path}")
@@ -254,19 +263,24 @@ class SurrogateNode(Node):
             if not state["done"]:
                 state["late"] = True
         if state["late"]:
+            with self._lock:
+                self._accepted_gen = gen
             self.get_logger().warning(f"network file {path} is still being read; "
                                       f"{previous or 'no network'} serves until it is loaded")
             return ""
+        if state["net"] is not None:
+            with self._lock:
+                self._accepted_gen = gen
         return self._install(state["net"], path, state["error"])
 
     def _finish(self, gen: int, path: str, net, error: str, previous: str) -> None:
         """A load that outlived ``load_wait_s`` (in its thread): serve it, or keep the old
         network and put ``network_file`` back (from the executor, in a one-shot timer)."""
         with self._lock:
-            stale = gen != self._load_gen
+            stale = gen != self._accepted_gen
         if stale:
-            return  # a later network_file change won
-        if self._install(net, path, error) == "" or not previous:
+            return  # a later accepted network_file change won
+        if self._install(net, path, error, gen=gen) == "" or not previous:
             return
 
         def revert():
@@ -282,6 +296,14 @@ class SurrogateNode(Node):
         timer = self.create_timer(0.0, revert)
 
     def _on_set_parameters(self, params):
+        # every other parameter is checked before a network is loaded: a set that is refused
+        # (also an atomic one) changes nothing
+        for p in params:
+            if p.name == "load_wait_s" and not 0.0 <= float(p.value) <= MAX_LOAD_WAIT_S:
+                return SetParametersResult(successful=False,
+                                           reason=f"load_wait_s must be within 0..{MAX_LOAD_WAIT_S:g} s")
+            if p.name in ("max_batch", "max_file_bytes") and int(p.value) < 1:
+                return SetParametersResult(successful=False, reason=f"{p.name} must be at least 1")
         for p in params:
             if p.name == "network_file":
                 path = str(p.value or "")
@@ -293,10 +315,6 @@ class SurrogateNode(Node):
                 if err:
                     kept = f" (still serving {self.network_file})" if self.network is not None else ""
                     return SetParametersResult(successful=False, reason=err + kept)
-            elif p.name == "load_wait_s" and not float(p.value) >= 0.0:
-                return SetParametersResult(successful=False, reason="load_wait_s must be >= 0")
-            elif p.name in ("max_batch", "max_file_bytes") and int(p.value) < 1:
-                return SetParametersResult(successful=False, reason=f"{p.name} must be at least 1")
         return SetParametersResult(successful=True)
 
     def _net(self) -> RBFNetwork:

@@ -61,7 +61,23 @@ NODES = (("tilt_model", "model_node", "model_node"),
          ("tilt_surrogate", "surrogate_node", "surrogate_node"))
 
 
-def _refuse_taken(ctx, ns: str, wait_s: float = 1.0) -> None:
+def _refuse_duplicates(node, ns: str, model_namespaces, wait_s: float = 1.0) -> None:
+    """After this launch's nodes are up: two nodes of one name in one namespace mean another
+    launch holds it (its nodes were not yet discovered when :func:`_refuse_taken` looked)."""
+    end = time.monotonic() + wait_s
+    while True:
+        names = [(n_ns.rstrip("/"), name) for name, n_ns in node.get_node_names_and_namespaces()]
+        twice = sorted({f"{a}/{b}" for a, b in names if names.count((a, b)) > 1
+                        and b in {n for _, _, n in NODES} and (a == ns or a in model_namespaces)})
+        if twice:
+            raise RuntimeError(f"namespace {ns} is already in use: {', '.join(twice)} run twice (another "
+                               "launch?); choose another --namespace")
+        if time.monotonic() > end:
+            return
+        time.sleep(0.1)
+
+
+def _refuse_taken(ctx, ns: str, wait_s: float = 2.0) -> None:
     """Refuse at once when ``ns`` already holds a node of the suite (another launch)."""
     from rclpy.node import Node
 
@@ -260,6 +276,8 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
             every = max(1, total // 10)
 
             def show(msg):
+                if int(msg.seed) != int(seed) or msg.case_name != resolved.name:
+                    return  # another run's progress (a clashing launch): not this one's
                 g = int(msg.generation)
                 if g == 1 or g % every == 0 or g == total:
                     _log(f"  generation {g:4d}/{total}  elite MSE {msg.elite_fitness:.4e}  "
@@ -283,6 +301,8 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
                     procs.check_alive()
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"service {cli.srv_name} did not appear within {SERVICE_WAIT_S:.0f} s")
+        if namespace:  # discovery may have missed the other launch's nodes before ours started
+            _refuse_duplicates(client_node, ns, namespaces)
         _log(f"all services up after {time.perf_counter() - t0:.1f} s ({mode}); running {case} seed {seed}", quiet)
 
         alive = procs.check_alive if procs is not None else (lambda: None)

@@ -5,7 +5,8 @@ Services
     a case and seed, with a :class:`~tilt_optimizer.ros.ros_client.RosModelPlant` (calls of
     ``evaluate_model`` on the model node(s)) for every true-value query. Options
     (``options_json``) are run_case's keyword overrides: samples, particles, generations,
-    step, random_draws, baselines, figures, write, record, force.
+    step, random_draws, baselines, width, method, figures, write, record (baselines,
+    figures, write and record true or false; the sizes whole numbers; step a number).
 Topics (published)
     ``run_config`` (tilt_interfaces/msg/RunConfig): at the start of every run (request
     and model client settings as JSON).
@@ -29,10 +30,11 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import threading
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -41,11 +43,33 @@ from tilt_interfaces.srv import RunCase
 
 from tilt_msgs_py import conversions as cv
 from tilt_msgs_py.jsonutil import dumps, to_jsonable
-from tilt_msgs_py.ros_setup import spin_node
+from tilt_msgs_py.ros_setup import NodeConfigError, spin_node
 
 from .ros_client import RosModelPlant
 
 __all__ = ["OptimizerNode", "RunCancelled", "main", "RUN_OPTIONS"]
+
+
+def _parameter_error(name: str, value) -> str:
+    """Why a value of one of the node's parameters cannot work ("" when it can)."""
+    if name == "model_timeout" and not (isinstance(value, (int, float)) and 0.0 < float(value) <= 3600.0):
+        return f"model_timeout must be a number of seconds in (0, 3600], got {value!r}"
+    if name == "model_retries" and not (isinstance(value, int) and 0 <= value <= 100):
+        return f"model_retries must be a whole number 0..100, got {value!r}"
+    if name in {p for p, _ in LIMITS.values()} and not (isinstance(value, int) and value >= 1):
+        return f"{name} must be a whole number >= 1, got {value!r}"
+    if name == "model_namespaces" and not (value is None or isinstance(value, str)
+                                           or (isinstance(value, (list, tuple))
+                                               and all(isinstance(v, str) for v in value))):
+        return f"model_namespaces must be a string array (or a comma string), got {value!r}"
+    if name == "out_dir" and value:
+        path = Path(str(value))
+        parent = next((q for q in [path, *path.parents] if q.exists()), None)
+        if path.exists() and not path.is_dir():
+            return f"out_dir {value!r} exists and is not a folder"
+        if parent is not None and not os.access(parent, os.W_OK):
+            return f"out_dir {value!r} cannot be made or written (no write access to {str(parent)!r})"
+    return ""
 
 
 class RunCancelled(RuntimeError):
@@ -79,6 +103,11 @@ class OptimizerNode(Node):
                         "out_dir must lie inside it, and an existing non-empty folder is never overwritten"))
         for param, default in LIMITS.values():
             self.declare_parameter(param, default, ParameterDescriptor(description=f"largest {param[4:]} a request may ask for"))
+        for name in ("model_namespaces", "model_timeout", "model_retries", "out_dir", *(p for p, _ in LIMITS.values())):
+            err = _parameter_error(name, self.get_parameter(name).value)
+            if err:
+                raise NodeConfigError(err)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         self.progress_pub = self.create_publisher(OptimizerProgress, "optimizer_progress", 100)
         # latched, so a recorder that joins late still gets the run's configuration
         self.config_pub = self.create_publisher(RunConfig, "run_config", QoSProfile(
@@ -97,6 +126,14 @@ class OptimizerNode(Node):
         self.get_logger().info(f"run_case ready; model service {self.model_services()}")
 
     # -- parameters -----------------------------------------------------------------------
+    @staticmethod
+    def _on_set_parameters(params):
+        for p in params:
+            err = _parameter_error(p.name, p.value)
+            if err:
+                return SetParametersResult(successful=False, reason=err)
+        return SetParametersResult(successful=True)
+
     def model_namespaces(self) -> list[str]:
         v = self.get_parameter("model_namespaces").value
         if v is None or isinstance(v, (bytes, bytearray)):
@@ -163,6 +200,15 @@ class OptimizerNode(Node):
             unknown = sorted(set(options) - set(RUN_OPTIONS))
             if unknown:
                 raise ValueError(f"unknown option(s) {unknown}; allowed are {list(RUN_OPTIONS)}")
+            for key in ("baselines", *_OUTPUT_OPTIONS):
+                if key in options and not isinstance(options[key], bool):
+                    raise ValueError(f"{key} must be true or false, got {options[key]!r}")
+            if "step" in options and (isinstance(options["step"], bool)
+                                      or not isinstance(options["step"], (int, float))):
+                raise ValueError(f"step must be a number, got {options['step']!r}")
+            for key in ("width", "method"):
+                if key in options and not isinstance(options[key], str):
+                    raise ValueError(f"{key} must be a string, got {options[key]!r}")
             for key, (param, _) in LIMITS.items():
                 limit = int(self.get_parameter(param).value)
                 v = options.get(key)

@@ -1,0 +1,104 @@
+"""What an outside tester met driving the ROS nodes (session 8): parameters the model and
+optimizer nodes took without a word and failed on later, options read by truthiness, the
+recorder's command line, and message helpers that read an array's raw bytes as float64."""
+import array
+
+import pytest
+
+rclpy = pytest.importorskip("rclpy")
+
+import numpy as np  # noqa: E402
+
+import ros_env  # noqa: E402
+
+ros_env.importorskip("tilt_interfaces")
+
+ros_env.setup(__name__)
+
+from rclpy.parameter import Parameter  # noqa: E402
+from tilt_interfaces.srv import RunCase  # noqa: E402
+
+from tilt_model.model_node import ModelNode  # noqa: E402
+from tilt_msgs_py import conversions as cv  # noqa: E402
+from tilt_msgs_py import ros_recorder  # noqa: E402
+from tilt_msgs_py.ros_setup import NodeConfigError  # noqa: E402
+from tilt_optimizer.ros.optimizer_node import OptimizerNode  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    with ros_env.ros_context(__name__) as c:
+        yield c
+
+
+def test_model_node_refuses_a_batch_limit_below_one_and_unknown_plants(ctx):
+    node = ModelNode(context=ctx)
+    try:
+        for value in (0, -1):
+            res = node.set_parameters([Parameter("max_batch", value=value)])[0]
+            assert not res.successful and "max_batch must be at least 1" in res.reason
+        res = node.set_parameters([Parameter("plants", value=["peaks", "nope"])])[0]
+        assert not res.successful and "unknown plant(s) ['nope']" in res.reason
+        assert node.get_parameter("max_batch").value == 100_000 and node.allowed_plants() == []
+        assert node.set_parameters([Parameter("plants", value=["peaks20", "vanderpol"])])[0].successful  # a case
+    finally:
+        node.destroy_node()
+    with pytest.raises(NodeConfigError, match=r"unknown plant\(s\) \['nope'\]"):
+        ModelNode(context=ctx, node_name="model_node_bad",
+                  parameter_overrides=[Parameter("plants", value=["nope"])])
+
+
+@pytest.mark.parametrize("name, value, why", [
+    ("model_timeout", -1.0, "model_timeout must be"), ("model_timeout", 0.0, "model_timeout must be"),
+    ("model_timeout", float("nan"), "model_timeout must be"), ("model_retries", -1, "model_retries must be"),
+    ("max_generations", -5, "max_generations must be a whole number >= 1"),
+    ("model_namespaces", 5, "model_namespaces must be a string array"),
+])
+def test_optimizer_node_refuses_parameters_that_cannot_work(ctx, name, value, why):
+    node = OptimizerNode(context=ctx)
+    try:
+        before = node.get_parameter(name).value
+        res = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not res.successful and why in res.reason
+        assert node.get_parameter(name).value == before
+    finally:
+        node.destroy_node()
+
+
+def test_optimizer_node_options_are_true_or_false_not_truthy(ctx, tmp_path):
+    node = OptimizerNode(context=ctx, parameter_overrides=[Parameter("out_dir", value=str(tmp_path))])
+    try:
+        for opts, why in (('{"figures": "no"}', "figures must be true or false, got 'no'"),
+                          ('{"baselines": "false"}', "baselines must be true or false"),
+                          ('{"step": "0.1"}', "step must be a number, got '0.1'"),
+                          ('{"width": 3}', "width must be a string")):
+            req = RunCase.Request(case_name="peaks20", seed=1, options_json=opts)
+            resp = node._on_run_case(req, RunCase.Response())
+            assert not resp.success and why in resp.error, resp.error
+        assert not any(tmp_path.iterdir())
+    finally:
+        node.destroy_node()
+
+
+def test_recorder_command_line_refuses_before_writing_and_takes_ros_arguments(tmp_path, capsys):
+    out = tmp_path / "x.mcap"
+    assert ros_recorder.main([str(out), "--topics", "bogus"]) == 2
+    assert "unknown suite topic 'bogus'" in capsys.readouterr().err and not out.exists()
+    assert ros_recorder.main([str(tmp_path / "nodir" / "x.mcap")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    out.write_bytes(b"")
+    # --ros-args are the node's (a namespace for a namespaced suite), not argparse's
+    assert ros_recorder.main([str(out), "--ros-args", "-r", "__ns:=/suite1"]) == 2
+    err = capsys.readouterr().err
+    assert "exists; not writing over it" in err and "unrecognized" not in err
+
+
+def test_message_arrays_are_read_by_their_type_not_their_bytes():
+    np.testing.assert_array_equal(cv.to_matrix(array.array("f", [1, 2, 3, 4]), 1, 4), [[1, 2, 3, 4]])
+    np.testing.assert_array_equal(cv.to_matrix(array.array("i", [1, 2, 3, 4]), 2, 2), [[1, 2], [3, 4]])
+    np.testing.assert_array_equal(cv.to_matrix(memoryview(np.float32([1.5, 2.5])), 1, 2), [[1.5, 2.5]])
+    np.testing.assert_array_equal(cv.to_tensor3(array.array("d", range(6)), 1, 2, 3).ravel(), np.arange(6.0))
+    for flat, rows, cols, why in ((b"\0" * 7, 1, 1, "7 bytes"), ([1.0], -1, -1, "rows must be"),
+                                  ([1.0], 1.9, 1, "rows must be"), ([[1.0], [1.0, 2.0]], 1, 1, "cannot read")):
+        with pytest.raises(cv.ConversionError, match=why):
+            cv.to_matrix(flat, rows, cols)
