@@ -99,6 +99,8 @@ def test_message_arrays_are_read_by_their_type_not_their_bytes():
     np.testing.assert_array_equal(cv.to_matrix(memoryview(np.float32([1.5, 2.5])), 1, 2), [[1.5, 2.5]])
     np.testing.assert_array_equal(cv.to_tensor3(array.array("d", range(6)), 1, 2, 3).ravel(), np.arange(6.0))
     for flat, rows, cols, why in ((b"\0" * 7, 1, 1, "7 bytes"), ([1.0], -1, -1, "rows must be"),
-                                  ([1.0], 1.9, 1, "rows must be"), ([[1.0], [1.0, 2.0]], 1, 1, "cannot read")):
+                                  ([1.0], 1.9, 1, "rows must be"), ([1.0], float("inf"), 1, "rows must be"),
+                                  ([1.0], "1", 1, "rows must be"), ([[1.0], [1.0, 2.0]], 1, 1, "cannot read"),
+                                  (array.array("u", "ab"), 1, 2, "array.array")):
         with pytest.raises(cv.ConversionError, match=why):
             cv.to_matrix(flat, rows, cols)

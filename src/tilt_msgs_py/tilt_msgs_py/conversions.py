@@ -69,7 +69,10 @@ def _flat(values) -> np.ndarray:
     if isinstance(values, array.array):
         if values.typecode == "d":
             return np.frombuffer(values, dtype=np.float64).copy()
-        return np.asarray(values, dtype=np.float64)
+        try:
+            return np.asarray(values, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise ConversionError(f"cannot read an array.array({values.typecode!r}) as float64: {exc}") from None
     if isinstance(values, memoryview):
         return np.asarray(values, dtype=np.float64).ravel()  # by its format ('f', 'i', ...)
     if isinstance(values, (bytes, bytearray)):
@@ -83,7 +86,10 @@ def _flat(values) -> np.ndarray:
 
 
 def _size(value, name: str) -> int:
-    if isinstance(value, bool) or not float(value) == int(value) or int(value) < 0:
+    ok = isinstance(value, (int, np.integer)) and not isinstance(value, bool) and value >= 0
+    if not ok and isinstance(value, (float, np.floating)):
+        ok = math.isfinite(value) and value >= 0 and float(value).is_integer()
+    if not ok:
         raise ConversionError(f"{name} must be a whole number >= 0, got {value!r}")
     return int(value)
 

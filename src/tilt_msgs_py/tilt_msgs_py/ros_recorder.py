@@ -108,7 +108,12 @@ def main(argv=None) -> int:
     p.add_argument("out", help="MCAP file to write (refused if it exists)")
     p.add_argument("--topics", nargs="+", default=list(SUBSCRIBED),
                    help=f"suite topics to record (default: {' '.join(SUBSCRIBED)})")
-    args = p.parse_args(remove_ros_args(argv)[1:])
+    try:
+        rest = remove_ros_args(argv)
+    except Exception as exc:  # noqa: BLE001 - rcl's parser: one line, not a traceback
+        sys.stderr.write(f"tilt_recorder: error: bad ROS arguments: {exc}\n")
+        return 2
+    args = p.parse_args(rest[1:])
     out = Path(args.out)
     problem = (f"{out} exists; not writing over it" if out.exists() else
                f"folder {out.parent} does not exist" if not out.parent.is_dir() else

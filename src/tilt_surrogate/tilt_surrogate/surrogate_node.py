@@ -61,7 +61,7 @@ from tilt_interfaces.msg import ControlCommand, NetworkDescription, StateCommand
 from tilt_interfaces.srv import PredictForward, SolveInverse
 
 from tilt_msgs_py import conversions as cv
-from tilt_msgs_py.ros_setup import spin_node
+from tilt_msgs_py.ros_setup import NodeConfigError, spin_node
 from tilt_surrogate.rbf import NetworkFileError, RBFNetwork
 
 __all__ = ["SurrogateNode", "main", "NETWORK_QOS", "read_network_file", "MAX_FILE_BYTES", "service_qos",
@@ -163,6 +163,15 @@ def _inverse_core():
     return solve_inverse
 
 
+def _parameter_error(name: str, value) -> str:
+    """Why a value of one of the node's size/time parameters cannot work ("" when it can)."""
+    if name == "load_wait_s" and not 0.0 <= float(value) <= MAX_LOAD_WAIT_S:
+        return f"load_wait_s must be within 0..{MAX_LOAD_WAIT_S:g} s, got {value!r}"
+    if name in ("max_batch", "max_file_bytes") and int(value) < 1:
+        return f"{name} must be at least 1, got {value!r}"
+    return ""
+
+
 class SurrogateNode(Node):
     def __init__(self, node_name: str = "surrogate_node", **kwargs):
         super().__init__(node_name, **kwargs)
@@ -195,6 +204,10 @@ class SurrogateNode(Node):
                             callback_group=serve)
         self.create_service(SolveInverse, "solve_inverse", self._on_inverse, qos_profile=sqos, callback_group=serve)
         self.create_subscription(StateCommand, "state_command", self._on_state_command, 10, callback_group=serve)
+        for name in ("load_wait_s", "max_batch", "max_file_bytes"):  # start-up values too
+            err = _parameter_error(name, self.get_parameter(name).value)
+            if err:
+                raise NodeConfigError(err)
         path = str(self.get_parameter("network_file").value)
         if path:
             err = self.load(path)
@@ -226,7 +239,10 @@ class SurrogateNode(Node):
             self.get_logger().info(f"loaded {net!r} from {path}")
             self.network_pub.publish(cv.network_description(net, source=str(path)))
             return ""
-        self.load_error = error
+        with self._lock:
+            if gen is not None and gen != self._accepted_gen:
+                return error  # a later accepted change won: its state stands
+            self.load_error = error
         kept = f"; keeping {self.network_file}" if self.network is not None else ""
         self.get_logger().error(self.load_error + kept)
         return self.load_error
@@ -262,9 +278,9 @@ class SurrogateNode(Node):
         with guard:
             if not state["done"]:
                 state["late"] = True
+                with self._lock:  # before the worker can see "late"
+                    self._accepted_gen = gen
         if state["late"]:
-            with self._lock:
-                self._accepted_gen = gen
             self.get_logger().warning(f"network file {path} is still being read; "
                                       f"{previous or 'no network'} serves until it is loaded")
             return ""
@@ -280,7 +296,11 @@ class SurrogateNode(Node):
             stale = gen != self._accepted_gen
         if stale:
             return  # a later accepted network_file change won
-        if self._install(net, path, error, gen=gen) == "" or not previous:
+        if self._install(net, path, error, gen=gen) == "":
+            return
+        with self._lock:  # what serves now (an earlier late load may have finished meanwhile)
+            previous = self.network_file
+        if not previous:
             return
 
         def revert():
@@ -299,11 +319,9 @@ class SurrogateNode(Node):
         # every other parameter is checked before a network is loaded: a set that is refused
         # (also an atomic one) changes nothing
         for p in params:
-            if p.name == "load_wait_s" and not 0.0 <= float(p.value) <= MAX_LOAD_WAIT_S:
-                return SetParametersResult(successful=False,
-                                           reason=f"load_wait_s must be within 0..{MAX_LOAD_WAIT_S:g} s")
-            if p.name in ("max_batch", "max_file_bytes") and int(p.value) < 1:
-                return SetParametersResult(successful=False, reason=f"{p.name} must be at least 1")
+            err = _parameter_error(p.name, p.value)
+            if err:
+                return SetParametersResult(successful=False, reason=err)
         for p in params:
             if p.name == "network_file":
                 path = str(p.value or "")
