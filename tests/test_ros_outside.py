@@ -104,3 +104,48 @@ def test_message_arrays_are_read_by_their_type_not_their_bytes():
                                   (array.array("u", "ab"), 1, 2, "array.array")):
         with pytest.raises(cv.ConversionError, match=why):
             cv.to_matrix(flat, rows, cols)
+
+
+def test_a_node_started_with_an_unknown_plant_exits_with_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    env = ros_env.child_env(ros_env.domain_id(__name__))
+    proc = subprocess.run([sys.executable, "-m", "tilt_model.model_node", "--ros-args", "-p", "plants:=nope"],
+                          env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip().splitlines()[-1].startswith("error: plants names unknown plant(s) ['nope']")
+    assert "Traceback" not in proc.stderr
+
+
+def test_optimizer_node_refuses_an_out_dir_that_is_a_file(ctx, tmp_path):
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    node = OptimizerNode(context=ctx)
+    try:
+        res = node.set_parameters([Parameter("out_dir", value=str(f))])[0]
+        assert not res.successful and "exists and is not a folder" in res.reason
+        assert node.set_parameters([Parameter("out_dir", value=str(tmp_path / "new"))])[0].successful
+    finally:
+        node.destroy_node()
+
+
+def test_launch_refuses_node_names_seen_twice_in_its_namespace_only():
+    from tilt_optimizer.app.launcher import _refuse_duplicates
+
+    class Graph:
+        def __init__(self, names):
+            self.names = names
+
+        def get_node_names_and_namespaces(self):
+            return self.names
+
+    mine = [("model_node", "/x"), ("optimizer_node", "/x"), ("surrogate_node", "/x"), ("tilt_launcher", "/x"),
+            ("optimizer_node", "/other")]
+    _refuse_duplicates(Graph(mine + [("tilt_launcher", "/x")]), "/x", ["/x"], wait_s=0.0)  # not a suite node
+    with pytest.raises(RuntimeError, match=r"namespace /x is already in use: /x/optimizer_node run twice"):
+        _refuse_duplicates(Graph(mine + [("optimizer_node", "/x/")]), "/x", ["/x"], wait_s=0.0)
+    sub = [("model_node", "/x/model0"), ("model_node", "/x/model1"), ("optimizer_node", "/x")]
+    _refuse_duplicates(Graph(sub), "/x", ["/x/model0", "/x/model1"], wait_s=0.0)
+    with pytest.raises(RuntimeError, match="/x/model1/model_node run twice"):
+        _refuse_duplicates(Graph(sub + [("model_node", "/x/model1")]), "/x", ["/x/model0", "/x/model1"], wait_s=0.0)
