@@ -227,3 +227,9 @@ def test_an_empty_batch_is_an_empty_answer_from_every_plant_and_outputs_are_name
         assert res.outputs.shape == (0, p.output_dim) and res.ok.shape == (0,) and res.messages == []
     with pytest.raises(PlantError, match=r"output\(s\) \['z'\] named more than once"):
         get_plant("peaks").output_index(["z", "z"])
+
+
+def test_replay_via_the_node_refuses_a_bad_network_before_starting_a_node(peaks_run, capfd, tmp_path):
+    code = main(["bag", "replay", str(peaks_run), "--network", str(tmp_path / "missing.json"), "--via-node"])
+    err = capfd.readouterr().err  # file-descriptor level: a node's ROS log lines would show here
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "cannot read network file" in err, err

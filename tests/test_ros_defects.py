@@ -249,6 +249,10 @@ def test_inverse_refuses_a_state_outside_the_domain_and_delegates_its_checks(sur
     far = ros_env.call(surrogate["ex"], surrogate["inverse"],
                        cv.solve_inverse_request(["x1"], [[500.0]], ["x1_dot"], [[0.1]], ["x2"]))
     assert not far.success and "state 'x1' of point 0 is 500, outside the network's training domain" in far.error
+    wide = ros_env.call(surrogate["ex"], surrogate["inverse"],  # the free input's range too (session 8)
+                        cv.solve_inverse_request(["x1"], [[0.5]], ["x1_dot"], [[0.1]], ["x2"],
+                                                 lower=[-100.0], upper=[100.0]))
+    assert not wide.success and "reach outside the network's training domain: x2 [-100, 100]" in wide.error
     # SurrogateNode.solve leaves the checks to solve_inverse: its answer is the core's error
     for args in [(["q"], ["x1_dot"], ["x2"]), (["x1"], ["nope"], ["x2"]), (["x1"], ["x1_dot"], ["x1"])]:
         state_names, wanted_names, free = args

@@ -149,3 +149,14 @@ def test_launch_refuses_node_names_seen_twice_in_its_namespace_only():
     _refuse_duplicates(Graph(sub), "/x", ["/x/model0", "/x/model1"], wait_s=0.0)
     with pytest.raises(RuntimeError, match="/x/model1/model_node run twice"):
         _refuse_duplicates(Graph(sub + [("model_node", "/x/model1")]), "/x", ["/x/model0", "/x/model1"], wait_s=0.0)
+
+
+def test_message_helpers_refuse_seeds_and_times_that_do_not_fit():
+    for seed in (-1, 2**40, True):
+        with pytest.raises(cv.ConversionError, match="uint32"):
+            cv.optimizer_progress("peaks20", 1, elite_fitness=1.0, mean_fitness=1.0, seed=seed)
+    assert cv.optimizer_progress("peaks20", 1, elite_fitness=1.0, mean_fitness=1.0, seed=2**32 - 1).seed == 2**32 - 1
+    for t in (float("nan"), 1e12, -1e12):
+        with pytest.raises(cv.ConversionError, match="int32 seconds"):
+            cv.stamp_now(t=t)
+    assert cv.stamp_now(t=1.25).nanosec == 250_000_000

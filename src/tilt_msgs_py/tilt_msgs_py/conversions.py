@@ -165,6 +165,8 @@ def stamp_now(stamp=None, t: float | None = None):
 
         stamp = Time()
     t = time.time() if t is None else float(t)
+    if not (math.isfinite(t) and -2**31 <= t < 2**31):
+        raise ConversionError(f"time {t!r} s does not fit a builtin_interfaces/Time (int32 seconds)")
     sec = math.floor(t)
     stamp.sec = int(sec)
     stamp.nanosec = min(int(round((t - sec) * 1e9)), 999_999_999)
@@ -362,7 +364,9 @@ def optimizer_progress(case_name: str, generation: int, *, elite_fitness: float,
         msg = OptimizerProgress()
     _set_header(msg.header, stamp)
     msg.case_name = str(case_name)
-    msg.seed = int(seed) & 0xFFFFFFFF
+    if isinstance(seed, bool) or not 0 <= int(seed) <= 0xFFFFFFFF:
+        raise ConversionError(f"seed {seed!r} does not fit the message's uint32")
+    msg.seed = int(seed)
     msg.generation = int(generation)
     msg.elite_fitness = float(elite_fitness)
     msg.mean_fitness = float(mean_fitness)

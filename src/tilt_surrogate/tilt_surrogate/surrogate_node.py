@@ -393,6 +393,14 @@ class SurrogateNode(Node):
                     raise ValueError(f"{what} has {len(values)} values for the {len(free_guess)} free inputs "
                                      f"{free_guess}")
                 bounds[:, col] = values
+            if self.get_parameter("check_bounds").value:  # the free inputs' range, as for the state
+                lo, hi = net.bounds[[names.index(n) for n in free_guess]].T
+                out = [f"{n} [{a:g}, {b:g}] (domain [{c:g}, {d:g}])"
+                       for n, a, b, c, d in zip(free_guess, bounds[:, 0], bounds[:, 1], lo, hi)
+                       if a < c - 1e-9 * max(1.0, abs(c)) or b > d + 1e-9 * max(1.0, abs(d))]
+                if out:
+                    raise ValueError(f"lower/upper reach outside the network's training domain: {', '.join(out)}; "
+                                     f"set check_bounds false to extrapolate")
         res = core(net, S, W, state_names=state_names, wanted_names=wanted_names,
                    free_inputs=free_inputs or None, bounds=bounds, x0=x0)
         free = list(res.free_inputs)

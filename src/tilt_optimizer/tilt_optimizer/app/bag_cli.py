@@ -295,6 +295,10 @@ def replay(path, network=None, *, via_node: bool = False) -> dict:
 
         from tilt_surrogate.client import surrogate_predictor
 
+        from tilt_surrogate.rbf import RBFNetwork
+
+        if network is not None:
+            RBFNetwork.load(network)  # a bad file is refused here, in one line, before a node starts
         with tempfile.TemporaryDirectory() as tmp:
             net_file = network
             if net_file is None:
