@@ -34,6 +34,7 @@ from tilt_interfaces.srv import EvaluateModel, PredictForward, SolveInverse  # n
 from tilt_model import get_plant  # noqa: E402
 from tilt_model.model_node import ModelNode, resolve_plant  # noqa: E402
 from tilt_msgs_py import conversions as cv  # noqa: E402
+from tilt_msgs_py.ros_setup import NodeConfigError  # noqa: E402
 from tilt_surrogate import surrogate_node as sn  # noqa: E402
 from tilt_surrogate.inverse import solve_inverse  # noqa: E402
 from tilt_surrogate.rbf import RBFNetwork  # noqa: E402
@@ -226,6 +227,41 @@ def test_a_refused_change_keeps_a_late_load_and_a_refused_set_changes_nothing(su
         assert not res.successful and "load_wait_s must be within 0..600 s" in res.reason
     res, _ = _set(node, nets["dir"] / "a.json")  # back to the fixture's network
     assert res.successful and node.network_file.endswith("a.json")
+
+
+def test_a_late_load_failing_after_an_earlier_late_load_finished_puts_back_what_serves(surrogate, nets,
+                                                                                       monkeypatch, tmp_path):
+    """b (0.7 s) is accepted late; c (corrupt, 2 s) is set at once; b finishes during c's
+    wait and serves; c then fails late: network_file must go back to b (served), not to a
+    (what served when c was set; found by the review of the session-8 change)."""
+    node = surrogate["node"]
+    corrupt = tmp_path / "corrupt.json"
+    corrupt.write_text('{"format": "tilt-rbf-network", "version": 1, "inputs": [')
+    real = sn.read_network_file
+
+    def slow(path, max_bytes):
+        time.sleep(0.7 if str(path).endswith("b.json") else 2.0 if "corrupt" in str(path) else 0.0)
+        return real(path, max_bytes)
+
+    monkeypatch.setattr(sn, "read_network_file", slow)
+    for path in (nets["dir"] / "b.json", corrupt):
+        res, _ = _set(node, path)
+        assert res is not None and res.successful  # both accepted, read in the background
+    end = time.monotonic() + 10.0
+    while node.load_error == "" and time.monotonic() < end:
+        time.sleep(0.05)
+    assert "truncated or not JSON" in node.load_error
+    end = time.monotonic() + 5.0  # the revert runs in a one-shot timer
+    while node.get_parameter("network_file").value != node.network_file and time.monotonic() < end:
+        time.sleep(0.05)
+    assert node.get_parameter("network_file").value == node.network_file
+    assert node.network_file.endswith("b.json")
+
+
+@pytest.mark.parametrize("name, value", [("load_wait_s", float("inf")), ("max_batch", 0)])
+def test_surrogate_start_up_values_that_cannot_work_are_refused(ctx, name, value):
+    with pytest.raises(NodeConfigError, match=f"{name} must be"):
+        sn.SurrogateNode(context=ctx, node_name="surrogate_bad", parameter_overrides=[Parameter(name, value=value)])
 
 
 # ----------------------------------------------------------------------- item 22: domain

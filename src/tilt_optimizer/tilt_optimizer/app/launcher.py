@@ -61,38 +61,46 @@ NODES = (("tilt_model", "model_node", "model_node"),
          ("tilt_surrogate", "surrogate_node", "surrogate_node"))
 
 
-def _refuse_duplicates(node, ns: str, model_namespaces, wait_s: float = 1.0) -> None:
-    """After this launch's nodes are up: two nodes of one name in one namespace mean another
-    launch holds it (its nodes were not yet discovered when :func:`_refuse_taken` looked)."""
+def _watch_graph(node, wait_s: float, clash) -> None:
+    """Poll the ROS graph seen by ``node`` for ``wait_s``: ``clash(names)`` (names: a list of
+    (namespace, node name)) returns a refusal, raised as RuntimeError, or ""."""
     end = time.monotonic() + wait_s
     while True:
-        names = [(n_ns.rstrip("/"), name) for name, n_ns in node.get_node_names_and_namespaces()]
-        twice = sorted({f"{a}/{b}" for a, b in names if names.count((a, b)) > 1
-                        and b in {n for _, _, n in NODES} and (a == ns or a in model_namespaces)})
-        if twice:
-            raise RuntimeError(f"namespace {ns} is already in use: {', '.join(twice)} run twice (another "
-                               "launch?); choose another --namespace")
+        why = clash([(n_ns.rstrip("/"), name) for name, n_ns in node.get_node_names_and_namespaces()])
+        if why:
+            raise RuntimeError(why)
         if time.monotonic() > end:
             return
         time.sleep(0.1)
+
+
+_SUITE_NODES = {n for _, _, n in NODES}
+
+
+def _refuse_duplicates(node, ns: str, model_namespaces, wait_s: float = 1.0) -> None:
+    """After this launch's nodes are up: two nodes of one name in one namespace mean another
+    launch holds it (its nodes were not yet discovered when :func:`_refuse_taken` looked)."""
+    def clash(names):
+        twice = sorted({f"{a}/{b}" for a, b in names if names.count((a, b)) > 1
+                        and b in _SUITE_NODES and (a == ns or a in model_namespaces)})
+        return twice and (f"namespace {ns} is already in use: {', '.join(twice)} run twice (another "
+                          "launch?); choose another --namespace")
+
+    _watch_graph(node, wait_s, clash)
 
 
 def _refuse_taken(ctx, ns: str, wait_s: float = 2.0) -> None:
     """Refuse at once when ``ns`` already holds a node of the suite (another launch)."""
     from rclpy.node import Node
 
+    def clash(names):
+        taken = sorted(f"{a}/{b}" for a, b in names if a == ns and b in _SUITE_NODES)
+        return taken and (f"namespace {ns} is already in use by {', '.join(taken)} (another launch?); "
+                          "choose another --namespace")
+
     probe = Node("tilt_launch_probe", context=ctx)
     try:
-        end = time.monotonic() + wait_s
-        while True:
-            taken = sorted(f"{n_ns.rstrip('/')}/{name}" for name, n_ns in probe.get_node_names_and_namespaces()
-                           if n_ns.rstrip("/") == ns and name in {n for _, _, n in NODES})
-            if taken:
-                raise RuntimeError(f"namespace {ns} is already in use by {', '.join(taken)} (another launch?); "
-                                   "choose another --namespace")
-            if time.monotonic() > end:
-                return
-            time.sleep(0.1)
+        _watch_graph(probe, wait_s, clash)
     finally:
         probe.destroy_node()
 
