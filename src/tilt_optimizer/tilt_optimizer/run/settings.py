@@ -115,11 +115,12 @@ class RunSettings:
                                   width=self.width)
         have = available_bytes()
         if have is not None and need > have:
+            draws = f" and {self.random_draws} random draws" if self.baselines else ""
             raise SettingsError(
-                f"N = {self.samples} samples, {self.particles} particles, {self.generations} generations and "
-                f"{self.random_draws} random draws need about {format_bytes(need)} of memory (estimate, "
-                f"tilt_optimizer.run.memory); this machine has {format_bytes(have)} available: use fewer "
-                f"samples, particles or random draws")
+                f"N = {self.samples} samples, {self.particles} particles, {self.generations} generations{draws} "
+                f"need about {format_bytes(need)} of memory (estimate, tilt_optimizer.run.memory); this machine "
+                f"has {format_bytes(have)} available: use fewer samples or particles"
+                f"{' or random draws' if self.baselines else ''}")
 
     def to_dict(self) -> dict:
         """The settings as recorded in ``/run_config`` (JSON-ready)."""
