@@ -71,10 +71,10 @@ def cmd_corridor(args) -> int:
 
 
 def cmd_trim(args) -> int:
-    from .xv15 import trim
+    from .xv15 import params, trim
     if args.corridor:
         given = [f"--{n}" for n, v in (("nacelle-deg", args.nacelle_deg), ("airspeed-mps", args.airspeed_mps),
-                                       ("elevator-gearing", getattr(args, "gearing_given", None))) if v is not None]
+                                       ("elevator-gearing", args.elevator_gearing)) if v is not None]
         if given:
             return _err(f"--corridor trims the paper's corridor points at the default gearing; drop "
                         f"{' and '.join(given)} (or drop --corridor to trim one point)", "trim")
@@ -85,10 +85,11 @@ def cmd_trim(args) -> int:
         if missing:
             raise CliError(f"trim needs {' and '.join(missing)} (e.g. --nacelle-deg 30 "
                            "--airspeed-mps 60; hover: 0 and 0), or --corridor")
-        _check_trim_args(args.nacelle_deg, args.airspeed_mps, args.elevator_gearing)
+        gearing = params.ELEVATOR_GEARING if args.elevator_gearing is None else args.elevator_gearing
+        _check_trim_args(args.nacelle_deg, args.airspeed_mps, gearing)
         print(f"trimming: level flight {args.airspeed_mps:g} m/s, nacelle {args.nacelle_deg:g} deg",
               file=sys.stderr)
-        res = trim(args.airspeed_mps, args.nacelle_deg, elevator_gearing=args.elevator_gearing)
+        res = trim(args.airspeed_mps, args.nacelle_deg, elevator_gearing=gearing)
     except (CliError, ValueError) as exc:
         return _err(str(exc), "trim")
     if args.json:
@@ -241,7 +242,7 @@ def register(subparsers) -> None:
     p.add_argument("--elevator-gearing", type=float, default=None,
                    help="elevator deg per deg of longitudinal cyclic in trim (default 25/15)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
-    p.set_defaults(func=_trim_entry)
+    p.set_defaults(func=cmd_trim)
 
     f = subparsers.add_parser("field", help="sample an output of the XV-15 model over two inputs",
                               description="Sample a model output over two inputs, the rest at a trim point "
@@ -276,14 +277,6 @@ def register(subparsers) -> None:
                         "the table itself is the same")
     v.add_argument("--quiet", action="store_true", help="no progress on stderr")
     v.set_defaults(func=cmd_validate)
-
-
-def _trim_entry(args) -> int:
-    args.gearing_given = args.elevator_gearing
-    if args.elevator_gearing is None:
-        from .xv15 import params
-        args.elevator_gearing = params.ELEVATOR_GEARING
-    return cmd_trim(args)
 
 
 class _Parser(argparse.ArgumentParser):

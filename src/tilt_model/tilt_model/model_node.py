@@ -24,7 +24,7 @@ from __future__ import annotations
 import threading
 import time
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -34,7 +34,7 @@ from tilt_interfaces.srv import EvaluateModel
 from tilt_model import get_plant, plant_names
 from tilt_model.plant import Plant, PlantError
 from tilt_msgs_py import conversions as cv
-from tilt_msgs_py.ros_setup import NodeConfigError, spin_node
+from tilt_msgs_py.ros_setup import guard_parameters, spin_node
 
 __all__ = ["ModelNode", "main", "resolve_plant", "plant_name", "CASE_PLANTS"]
 
@@ -48,6 +48,11 @@ CASE_PLANTS = {"peaks20": "peaks"}
 def plant_name(name: str) -> str:
     """The plant name for a plant or case name."""
     return CASE_PLANTS.get(name, name)
+
+
+def _plant_list(value) -> list[str]:
+    """The names of a ``plants`` value, stripped, blanks dropped."""
+    return [str(p).strip() for p in (value or []) if str(p).strip()]
 
 
 def resolve_plant(name: str) -> Plant:
@@ -95,11 +100,7 @@ class ModelNode(Node):
                                ParameterDescriptor(description="refuse inputs outside the plant's ranges"))
         self.declare_parameter("publish_batches", True,
                                ParameterDescriptor(description="publish every answered batch on model_batches"))
-        for name in ("plants", "max_batch"):
-            err = self._parameter_error(name, self.get_parameter(name).value)
-            if err:
-                raise NodeConfigError(err)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        guard_parameters(self, ("plants", "max_batch"), self._parameter_error)
         self._plants: dict[str, Plant] = {}
         self._lock = threading.Lock()
         self.n_requests = 0
@@ -130,23 +131,14 @@ class ModelNode(Node):
             return f"max_batch must be at least 1, got {value}"
         if name == "plants":
             known = set(plant_names())
-            unknown = [str(v).strip() for v in (value or []) if str(v).strip()
-                       and plant_name(str(v).strip()) not in known]
+            unknown = [v for v in _plant_list(value) if plant_name(v) not in known]
             if unknown:
                 return (f"plants names unknown plant(s) {unknown}; known plants are {sorted(known)} "
                         f"and the cases {sorted(CASE_PLANTS)}")
         return ""
 
-    def _on_set_parameters(self, params):
-        for p in params:
-            err = self._parameter_error(p.name, p.value)
-            if err:
-                return SetParametersResult(successful=False, reason=err)
-        return SetParametersResult(successful=True)
-
     def allowed_plants(self) -> list[str]:
-        value = self.get_parameter("plants").value or []
-        return [str(p).strip() for p in value if str(p).strip()]
+        return _plant_list(self.get_parameter("plants").value)
 
     def plant(self, name: str) -> Plant:
         """The (cached) plant for a plant or case ``name``, checking the ``plants`` parameter

@@ -55,7 +55,8 @@ class RecorderNode(Node):
         types = _types()
         unknown = [t for t in topics if t not in types]
         if unknown:  # checked before the node or the file exists
-            raise ValueError(f"unknown suite topic(s) {', '.join(map(repr, unknown))}; known: {', '.join(types)}")
+            raise ValueError(f"unknown suite topic{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}; "
+                             f"known: {', '.join(types)}")
         super().__init__(node_name, context=context)
         self.path = Path(path)
         self.writer = RecordWriter(self.path)
@@ -115,16 +116,22 @@ def main(argv=None) -> int:
         return 2
     args = p.parse_args(rest[1:])
     out = Path(args.out)
-    problem = (f"{out} exists; not writing over it" if out.exists() else
-               f"folder {out.parent} does not exist" if not out.parent.is_dir() else
-               next((f"unknown suite topic {t!r}; known: {', '.join(SUBSCRIBED)}" for t in args.topics
-                     if t not in SUBSCRIBED), ""))
+    problem = ""
+    if out.exists():
+        problem = f"{out} exists; not writing over it"
+    elif not out.parent.is_dir():
+        problem = f"folder {out.parent} does not exist"
     if problem:
         sys.stderr.write(f"tilt_recorder: error: {problem}\n")
         return 2
     localhost_default()
     rclpy.init(args=argv)
-    node = RecorderNode(args.out, topics=args.topics)
+    try:
+        node = RecorderNode(args.out, topics=args.topics)
+    except ValueError as exc:  # an unknown topic: refused before the file exists
+        sys.stderr.write(f"tilt_recorder: error: {exc}\n")
+        rclpy.shutdown()
+        return 2
     from rclpy.executors import ExternalShutdownException
 
     try:

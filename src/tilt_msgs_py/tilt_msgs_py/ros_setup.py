@@ -4,7 +4,8 @@ DDS must not leave the machine unless the user asks: :func:`localhost_default` s
 ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` where the environment chose no range (a user
 who exported ``SUBNET`` or ``SYSTEM_DEFAULT`` keeps it; an empty value counts as unset,
 since rcl would read it as SUBNET). :func:`spin_node` is the shared
-``main`` of the suite's nodes. This module imports rclpy only inside :func:`spin_node`.
+``main`` of the suite's nodes; :func:`guard_parameters` their one way of refusing parameter
+values that cannot work. This module imports rclpy only inside its functions.
 """
 from __future__ import annotations
 
@@ -13,7 +14,8 @@ import os
 import signal
 import threading
 
-__all__ = ["localhost_default", "spin_node", "make_executor", "executor_kind", "EXECUTORS", "LOOP_EXECUTOR"]
+__all__ = ["localhost_default", "spin_node", "make_executor", "executor_kind", "EXECUTORS", "LOOP_EXECUTOR",
+           "NodeConfigError", "guard_parameters", "check_start_up_parameters", "refuse_parameters"]
 
 
 def localhost_default() -> str:
@@ -86,6 +88,36 @@ def spin(executor, context) -> None:
 class NodeConfigError(ValueError):
     """A node's start-up parameters cannot work (an unknown plant name, a bad size):
     :func:`spin_node` prints it as one line and exits with status 2."""
+
+
+def refuse_parameters(params, parameter_error):
+    """The ``SetParametersResult`` refusing the first of ``params`` that
+    ``parameter_error(name, value)`` objects to (its reason), or None when none is."""
+    for p in params:
+        why = parameter_error(p.name, p.value)
+        if why:
+            from rcl_interfaces.msg import SetParametersResult
+
+            return SetParametersResult(successful=False, reason=why)
+    return None
+
+
+def check_start_up_parameters(node, names, parameter_error) -> None:
+    """Raise :class:`NodeConfigError` when a start-up value of ``names`` cannot work."""
+    for name in names:
+        why = parameter_error(name, node.get_parameter(name).value)
+        if why:
+            raise NodeConfigError(why)
+
+
+def guard_parameters(node, names, parameter_error) -> None:
+    """Check the start-up values of ``names`` and refuse every later set that
+    ``parameter_error(name, value)`` objects to, with its reason."""
+    from rcl_interfaces.msg import SetParametersResult
+
+    check_start_up_parameters(node, names, parameter_error)
+    node.add_on_set_parameters_callback(
+        lambda params: refuse_parameters(params, parameter_error) or SetParametersResult(successful=True))
 
 
 def spin_node(make_node, args=None, *, threads: int = 0) -> None:

@@ -367,7 +367,6 @@ class RBFNetwork:
         if version < 2 and newer:
             raise NetworkFileError(f"{source} says version {version} but holds {', '.join(newer)} "
                                    f"(version 2 fields): the file is inconsistent")
-
         if version > FILE_VERSION:
             raise NetworkFileError(f"{source} is version {version}, newer than this suite reads "
                                    f"(up to {FILE_VERSION}); upgrade tilt_surrogate")
@@ -440,12 +439,13 @@ class RBFNetwork:
         for arr in (net.centers_, net.weights_, net.bias_):
             if not np.all(np.isfinite(arr)):
                 raise NetworkFileError(f"{source} holds NaN or infinite parameters")
-            if arr.size and float(np.max(np.abs(arr))) > MAX_ABS_BOUND:
-                raise NetworkFileError(f"{source} holds a centre, weight or bias beyond +-{MAX_ABS_BOUND:g} "
-                                       f"(its predictions would overflow)")
-        if net.centers_.size and float(np.max(np.abs(net.centers_))) > MAX_ABS_CENTER:
-            raise NetworkFileError(f"{source} has a centre {float(np.max(np.abs(net.centers_))):g} box lengths "
-                                   f"from its input box (at most {MAX_ABS_CENTER:g}: centres are samples)")
+        if max(np.max(np.abs(net.weights_), initial=0.0), np.max(np.abs(net.bias_), initial=0.0)) > MAX_ABS_BOUND:
+            raise NetworkFileError(f"{source} holds a weight or bias beyond +-{MAX_ABS_BOUND:g} "
+                                   f"(its predictions would overflow)")
+        centre = float(np.max(np.abs(net.centers_), initial=0.0))
+        if centre > MAX_ABS_CENTER:
+            raise NetworkFileError(f"{source} has a centre {centre:g} box lengths from its input box "
+                                   f"(at most {MAX_ABS_CENTER:g}: centres are samples)")
         return net
 
     def save(self, path) -> None:

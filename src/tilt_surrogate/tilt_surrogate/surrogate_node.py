@@ -61,7 +61,7 @@ from tilt_interfaces.msg import ControlCommand, NetworkDescription, StateCommand
 from tilt_interfaces.srv import PredictForward, SolveInverse
 
 from tilt_msgs_py import conversions as cv
-from tilt_msgs_py.ros_setup import NodeConfigError, spin_node
+from tilt_msgs_py.ros_setup import check_start_up_parameters, refuse_parameters, spin_node
 from tilt_surrogate.rbf import NetworkFileError, RBFNetwork
 
 __all__ = ["SurrogateNode", "main", "NETWORK_QOS", "read_network_file", "MAX_FILE_BYTES", "service_qos",
@@ -132,13 +132,19 @@ def read_network_file(path, max_bytes: int = MAX_FILE_BYTES) -> RBFNetwork:
     return RBFNetwork.from_dict(data, source=f"network file {path}")
 
 
+def _outside(bounds: np.ndarray, X: np.ndarray) -> np.ndarray:
+    """Where values of ``X`` (columns as the rows of ``bounds``, (d, 2)) lie outside them,
+    beyond a relative 1e-9 (as the model node's check)."""
+    tol = 1e-9 * np.maximum(1.0, np.abs(bounds))
+    return (X < bounds[:, 0] - tol[:, 0]) | (X > bounds[:, 1] + tol[:, 1])
+
+
 def _check_domain(net: RBFNetwork, X: np.ndarray, columns=None, what: str = "input") -> None:
     """Refuse rows of ``X`` (network columns ``columns``, default all) outside the network's
     training domain, naming the first value and the rows (as the model node does)."""
     idx = np.arange(net.n_inputs) if columns is None else np.asarray(columns, dtype=int)
     b = net.bounds[idx]
-    tol = 1e-9 * np.maximum(1.0, np.abs(b))
-    out = (X < b[:, 0] - tol[:, 0]) | (X > b[:, 1] + tol[:, 1])
+    out = _outside(b, X)
     if not out.any():
         return
     rows = np.flatnonzero(out.any(axis=1))
@@ -204,10 +210,7 @@ class SurrogateNode(Node):
                             callback_group=serve)
         self.create_service(SolveInverse, "solve_inverse", self._on_inverse, qos_profile=sqos, callback_group=serve)
         self.create_subscription(StateCommand, "state_command", self._on_state_command, 10, callback_group=serve)
-        for name in ("load_wait_s", "max_batch", "max_file_bytes"):  # start-up values too
-            err = _parameter_error(name, self.get_parameter(name).value)
-            if err:
-                raise NodeConfigError(err)
+        check_start_up_parameters(self, ("load_wait_s", "max_batch", "max_file_bytes"), _parameter_error)
         path = str(self.get_parameter("network_file").value)
         if path:
             err = self.load(path)
@@ -318,10 +321,9 @@ class SurrogateNode(Node):
     def _on_set_parameters(self, params):
         # every other parameter is checked before a network is loaded: a set that is refused
         # (also an atomic one) changes nothing
-        for p in params:
-            err = _parameter_error(p.name, p.value)
-            if err:
-                return SetParametersResult(successful=False, reason=err)
+        refused = refuse_parameters(params, _parameter_error)
+        if refused is not None:
+            return refused
         for p in params:
             if p.name == "network_file":
                 path = str(p.value or "")
@@ -394,10 +396,10 @@ class SurrogateNode(Node):
                                      f"{free_guess}")
                 bounds[:, col] = values
             if self.get_parameter("check_bounds").value:  # the free inputs' range, as for the state
-                lo, hi = net.bounds[[names.index(n) for n in free_guess]].T
+                domain = net.bounds[[names.index(n) for n in free_guess]]
+                beyond = _outside(domain, bounds.T).any(axis=0)  # rows: lower, upper
                 out = [f"{n} [{a:g}, {b:g}] (domain [{c:g}, {d:g}])"
-                       for n, a, b, c, d in zip(free_guess, bounds[:, 0], bounds[:, 1], lo, hi)
-                       if a < c - 1e-9 * max(1.0, abs(c)) or b > d + 1e-9 * max(1.0, abs(d))]
+                       for n, (a, b), (c, d), far in zip(free_guess, bounds, domain, beyond) if far]
                 if out:
                     raise ValueError(f"lower/upper reach outside the network's training domain: {', '.join(out)}; "
                                      f"set check_bounds false to extrapolate")

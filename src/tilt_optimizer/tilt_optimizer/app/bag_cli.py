@@ -34,8 +34,10 @@ def _path(p) -> Path:
     rosbag2 folder (``ros2 bag record -s mcap -o NAME`` writes NAME/NAME_0.mcap beside
     metadata.yaml)."""
     p = Path(p)
-    if not p.is_dir() or (p / "run.mcap").exists():
-        return p / "run.mcap" if p.is_dir() else p
+    if not p.is_dir():
+        return p
+    if (p / "run.mcap").exists():
+        return p / "run.mcap"
     found = sorted(p.glob("*.mcap"))
     if len(found) == 1:
         return found[0]
@@ -290,45 +292,39 @@ def cmd_compare(args) -> int:
 def replay(path, network=None, *, via_node: bool = False) -> dict:
     """Feed the record's inputs through a network (offline, or ``via_node``: through the
     surrogate node's ``predict_forward`` service, with an in-process node serving it)."""
-    if via_node:
-        import tempfile
-
-        from tilt_surrogate.client import surrogate_predictor
-
-        from tilt_surrogate.rbf import RBFNetwork
-
-        if network is not None:
-            RBFNetwork.load(network)  # a bad file is refused here, in one line, before a node starts
-        with tempfile.TemporaryDirectory() as tmp:
-            net_file = network
-            if net_file is None:
-                rec = _read(path)
-                if rec.network is None:
-                    raise ValueError(f"{_path(path)} holds no /network message; give --network NET")
-                net_file = Path(tmp) / "recorded_network.json"
-                net_file.write_text(json.dumps(rec.network))
-            with surrogate_predictor(net_file) as predict:
-                out = _replay(path, network, predict)
-        out["via"] = "surrogate node (predict_forward)"
-        return out
-    out = _replay(path, network, None)
-    out["via"] = "offline"
-    return out
-
-
-def _replay(path, network, predict) -> dict:
     from tilt_surrogate.rbf import RBFNetwork
 
     rec = _read(path)
-    if network is not None:
+    if network is not None:  # a bad file is refused here, in one line, before any node starts
         net = RBFNetwork.load(network)
-        source = str(network)
+    elif rec.network is None:
+        raise ValueError(f"{_path(path)} holds no /network message; give --network NET")
     else:
-        if rec.network is None:
-            raise ValueError(f"{_path(path)} holds no /network message; give --network NET")
         net = RBFNetwork.from_dict(rec.network, source=f"/network of {_path(path)}")
-        source = "recorded /network"
-    out = {"file": str(_path(path)), "network": source, "grid": None, "batches": None, "time_history": None}
+    if not via_node:
+        out = _replay(rec, path, net, network, None)
+        out["via"] = "offline"
+        return out
+    import tempfile
+
+    from tilt_surrogate.client import surrogate_predictor
+
+    with tempfile.TemporaryDirectory() as tmp:
+        net_file = network
+        if net_file is None:
+            net_file = Path(tmp) / "recorded_network.json"
+            net_file.write_text(json.dumps(rec.network))
+        with surrogate_predictor(net_file) as predict:
+            out = _replay(rec, path, net, network, predict)
+    out["via"] = "surrogate node (predict_forward)"
+    return out
+
+
+def _replay(rec, path, net, network, predict) -> dict:
+    """The replay of record ``rec`` through ``net`` (read from the file ``network``, or the
+    record's own /network where that is None); ``predict`` replaces ``net.predict``."""
+    out = {"file": str(_path(path)), "network": "recorded /network" if network is None else str(network),
+           "grid": None, "batches": None, "time_history": None}
     recorded = (rec.result or {}).get("optimized", {}).get("mse")
     v = rec.validation or {}
     if "grid" in v:

@@ -100,7 +100,7 @@ def _cmd_method_study(args) -> int:
 
         from tilt_optimizer.run.runner import prepare_run_dir
 
-        folder = prepare_run_dir(Path(args.out), force=args.force, command="tiltrotor study", what="output folder")
+        folder = prepare_run_dir(Path(args.out), force=args.force, command="tiltrotor study", what="output folder", resumable=False)
     result = run_method_study(cases, methods=methods, seeds=args.seeds, seed=args.seed, width=args.width,
                               generations=args.generations, quiet=args.quiet)
     if folder is not None:

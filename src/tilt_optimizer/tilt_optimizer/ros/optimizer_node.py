@@ -34,7 +34,7 @@ import os
 import threading
 from pathlib import Path
 
-from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -43,7 +43,7 @@ from tilt_interfaces.srv import RunCase
 
 from tilt_msgs_py import conversions as cv
 from tilt_msgs_py.jsonutil import dumps, to_jsonable
-from tilt_msgs_py.ros_setup import NodeConfigError, spin_node
+from tilt_msgs_py.ros_setup import guard_parameters, spin_node
 
 from .ros_client import RosModelPlant
 
@@ -103,11 +103,8 @@ class OptimizerNode(Node):
                         "out_dir must lie inside it, and an existing non-empty folder is never overwritten"))
         for param, default in LIMITS.values():
             self.declare_parameter(param, default, ParameterDescriptor(description=f"largest {param[4:]} a request may ask for"))
-        for name in ("model_namespaces", "model_timeout", "model_retries", "out_dir", *(p for p, _ in LIMITS.values())):
-            err = _parameter_error(name, self.get_parameter(name).value)
-            if err:
-                raise NodeConfigError(err)
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        guard_parameters(self, ("model_namespaces", "model_timeout", "model_retries", "out_dir",
+                                *(p for p, _ in LIMITS.values())), _parameter_error)
         self.progress_pub = self.create_publisher(OptimizerProgress, "optimizer_progress", 100)
         # latched, so a recorder that joins late still gets the run's configuration
         self.config_pub = self.create_publisher(RunConfig, "run_config", QoSProfile(
@@ -126,14 +123,6 @@ class OptimizerNode(Node):
         self.get_logger().info(f"run_case ready; model service {self.model_services()}")
 
     # -- parameters -----------------------------------------------------------------------
-    @staticmethod
-    def _on_set_parameters(params):
-        for p in params:
-            err = _parameter_error(p.name, p.value)
-            if err:
-                return SetParametersResult(successful=False, reason=err)
-        return SetParametersResult(successful=True)
-
     def model_namespaces(self) -> list[str]:
         v = self.get_parameter("model_namespaces").value
         if v is None or isinstance(v, (bytes, bytearray)):

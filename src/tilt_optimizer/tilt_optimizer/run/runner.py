@@ -74,16 +74,17 @@ class RunFolderError(RuntimeError):
 
 
 def prepare_run_dir(out_dir, *, force: bool = False, command: str = "tiltrotor optimize",
-                    what: str = "run folder") -> Path:
+                    what: str = "run folder", resumable: bool = True) -> Path:
     """Make the output folder; one that holds files only with ``force`` (``command`` and
-    ``what`` name the command and the folder in the refusal)."""
+    ``what`` name the command and the folder in the refusal; ``resumable``: the command
+    can --resume a run record found there)."""
     path = Path(out_dir)
     if path.exists():
         if not path.is_dir():
             raise RunFolderError(f"{path} exists and is not a folder")
         if any(path.iterdir()) and not force:
             hint = (f"; it holds a run record: continue or finish that run with {command} --resume {path}, "
-                    if command == "tiltrotor optimize" and (path / "run.mcap").exists() else "; ")
+                    if resumable and (path / "run.mcap").exists() else "; ")
             raise RunFolderError(f"{what} {path} already holds files{hint}give another folder, or overwrite "
                                  f"them with {command} --force")
     path.mkdir(parents=True, exist_ok=True)

@@ -115,12 +115,12 @@ class RunSettings:
                                   width=self.width)
         have = available_bytes()
         if have is not None and need > have:
-            draws = f" and {self.random_draws} random draws" if self.baselines else ""
+            draws, fewer = ((f" and {self.random_draws} random draws", " or random draws") if self.baselines
+                            else ("", ""))
             raise SettingsError(
                 f"N = {self.samples} samples, {self.particles} particles, {self.generations} generations{draws} "
                 f"need about {format_bytes(need)} of memory (estimate, tilt_optimizer.run.memory); this machine "
-                f"has {format_bytes(have)} available: use fewer samples or particles"
-                f"{' or random draws' if self.baselines else ''}")
+                f"has {format_bytes(have)} available: use fewer samples or particles{fewer}")
 
     def to_dict(self) -> dict:
         """The settings as recorded in ``/run_config`` (JSON-ready)."""

@@ -82,7 +82,7 @@ def run_study(*, case="peaks20", samples=(10, 20, 40, 80), particles=(5, 10, 20,
         RunSettings(case=c, samples=int(n), particles=int(p), generations=int(generations), rk4_step=float(step),
                     baselines=False).check(len(c.grid_shape))
     run_dir = prepare_run_dir(out_dir or Path("runs") / f"study_{c.name}_{time.strftime('%Y%m%d-%H%M%S')}",
-                              force=force, command="tiltrotor study", what="study folder")
+                              force=force, command="tiltrotor study", what="study folder", resumable=False)
     result = {"case": c.name, "generations": generations, "seed": seed, "rk4_step": step,
               "fixed_particles": fixed_particles, "fixed_samples": fixed_samples, "samples": [], "particles": []}
     for n in samples:
