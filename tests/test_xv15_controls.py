@@ -14,7 +14,6 @@ from tilt_model.xv15 import params as P
 from tilt_model.xv15.airframe import wing_lift_curve
 from tilt_model.xv15.slices import SLICES, Xv15Slice, make_slice
 from tilt_model.xv15.trim import PAPER_CORRIDOR, paper_corridor_sweep
-from tilt_model.xv15.validation import low_speed_limit
 
 PILOT = XV15Plant(inputs="pilot")
 PI = {n: i for i, n in enumerate(PILOT.input_names)}
@@ -120,14 +119,32 @@ def test_configuration_schedule_and_bad_settings():
         trim(60.0, 30.0, flap_deg=-5.0)
 
 
-def test_flaps_raise_lift_and_lower_the_corridor_low_speed_limit():
+@pytest.fixture(scope="module")
+def validate_cli(tmp_path_factory):
+    """One ``tiltrotor validate --json --quick --png`` for the module (about 1.5 min):
+    (exit code, the JSON, the PNG path)."""
+    import contextlib
+    import io
+
+    png = tmp_path_factory.mktemp("validate") / "v.png"
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = model_cli.main(["validate", "--json", "--quiet", "--quick", "--png", str(png)])
+    return rc, json.loads(out.getvalue()), png
+
+
+def test_flaps_raise_lift_and_lower_the_corridor_low_speed_limit(validate_cli):
     _, _, clmax0, a0 = wing_lift_curve(0.0)
     _, _, clmax40, a40 = wing_lift_curve(40.0)
     assert 1.2 < clmax0 < 1.5 and 10.0 < a0 < 13.0  # NACA 64-series-like wing
     assert clmax40 > clmax0 + 0.3 and a40 < a0
-    for nac in (30.0, 90.0):
-        v0, v40 = low_speed_limit(nac, 0.0, refine_mps=0.5), low_speed_limit(nac, 40.0, refine_mps=0.5)
-        assert v40 < v0 - 2.0, (nac, v0, v40)
+    # the low-speed limits of the validation table (validation.low_speed_limit at nacelle
+    # 30 / 70 / 90, refined to 0.25 m/s), flaps 40/25 against flaps 0
+    rows = {r["condition"]: r["model"] for r in validate_cli[1]["rows"]
+            if r["quantity"] == "conversion corridor low-speed limit, m/s"}
+    v40, v0 = rows["mast 60 / 20 / 0 deg, flaps 40/25"], rows["mast 60 / 20 / 0 deg, flaps 0"]
+    for nac, lo40, lo0 in zip((30.0, 70.0, 90.0), v40, v0):
+        assert lo40 < lo0 - 2.0, (nac, lo0, lo40)
 
 
 @pytest.fixture(scope="module")
@@ -178,11 +195,9 @@ def test_governed_early_field_is_monotonic_in_cyclic():
     assert folds >= 3
 
 
-def test_cli_validate_json_and_png(tmp_path, capsys):
-    png = tmp_path / "v.png"
-    rc = model_cli.main(["validate", "--json", "--quiet", "--quick", "--png", str(png)])
+def test_cli_validate_json_and_png(validate_cli):
+    rc, res, png = validate_cli
     assert rc == 0
-    res = json.loads(capsys.readouterr().out)
     rows = res["rows"]
     assert len(rows) == 16 and png.stat().st_size > 10_000
     for r in rows:
@@ -192,6 +207,11 @@ def test_cli_validate_json_and_png(tmp_path, capsys):
         if not isinstance(r["published"], list):
             assert r["ratio"] == pytest.approx(r["model"] / r["published"], rel=1e-3)
     assert res["summary"]["within_15pct"] == sum(r["within_15pct"] for r in rows)
+    # the supplementary check is reported beside the table, never counted in it
+    sup = res["supplementary"]
+    assert [r["source"] for r in sup] == ["TM X-62407 Table 8.3.2"] and "0.33" in sup[0]["note"]
+    assert sup[0]["ratio"] == pytest.approx(sup[0]["model"] / 9.0, rel=1e-3)
+    assert res["summary"]["rows"] == 16
     by = {(r["quantity"], r["condition"]): r for r in rows}
     # the rows the model is built to reproduce: hover power and control power, airplane mode
     for key in (("hover power, kW at the rotors", "SL, 565 rpm, 13,000 lb"),
@@ -199,6 +219,47 @@ def test_cli_validate_json_and_png(tmp_path, capsys):
                 ("pitch control power per inch, airplane mode, rad/s^2/in", "458 rpm, flaps up, 194 / 253 kt"),
                 ("power required, airplane mode, kW", "458 rpm, 207 kt")):
         assert by[key]["within_15pct"], by[key]
+
+
+def test_hover_attitude_response_is_the_first_order_response_of_its_derivatives():
+    """The flown 1-second attitude response (validation.attitude_response_deg_per_in)
+    against the first-order response built from the model's own pitch damping and stick
+    sensitivity at the same hover trim: within 3 % (the speed coupling is small in 1 s),
+    below the undamped response, and forward stick pitches the nose down."""
+    from tilt_model.xv15 import validation as V
+
+    hv = PT.trim_pilot(0.0, 0.0)
+    assert hv.converged
+    damping = -V._derivative(hv, "q", "q_dot", 0.01)
+    sens = abs(V._derivative(hv, "stick_lon_in", "q_dot", 0.05))
+    flown = V.attitude_response_deg_per_in(hv)
+    assert flown == pytest.approx(V.first_order_attitude_deg(sens, damping), rel=0.03)
+    assert flown < math.degrees(sens / 2.0)  # undamped: sens t^2 / 2
+    assert V.first_order_attitude_deg(0.35, 0.85) < 9.0 * 0.86  # the table's own numbers disagree
+    assert V.first_order_attitude_deg(0.30, 1.54) == pytest.approx(5.3, rel=0.05)  # SCAS on agrees
+    X = np.vstack([hv.inputs, hv.inputs])
+    X[0, PI["stick_lon_in"]] += 1.0
+    X[1, PI["stick_lon_in"]] -= 1.0
+    qd = PILOT.evaluate_batch(X, check_bounds=False).outputs[:, 1]
+    assert qd[0] < 0 < qd[1]
+
+
+def test_corridor_limits_on_processes_are_the_limits_of_one():
+    from tilt_model.xv15 import validation as V
+
+    jobs = [(30.0, 40.0), (30.0, 0.0)]
+    coarse = {"v_lo": 25.0, "v_hi": 65.0, "step": 10.0, "refine_mps": 2.5}
+    here = V._corridor_limits(1, jobs, **coarse)()
+    assert all(math.isfinite(v) for v in here) and here[0] < here[1]  # flaps lower it
+    assert V._corridor_limits(2, jobs, **coarse)() == here  # same numbers, same order
+
+
+@pytest.mark.parametrize("bad", ["0", "two", "65"])
+def test_cli_validate_bad_workers_exits_2(bad, capsys):
+    with pytest.raises(SystemExit) as exc:
+        model_cli.main(["validate", "--workers", bad])
+    assert exc.value.code == 2
+    assert "--workers" in capsys.readouterr().err
 
 
 def test_cli_validate_bad_png_folder_exits_2(tmp_path, capsys):

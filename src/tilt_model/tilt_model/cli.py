@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 
@@ -28,6 +29,17 @@ class CliError(Exception):
 def _err(msg: str, command: str = "") -> int:
     print(f"tiltrotor{' ' + command if command else ''}: error: {msg}", file=sys.stderr)
     return EXIT_USAGE
+
+
+def _workers_arg(text: str) -> int:
+    """--workers: a whole number of processes, 1..64."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of processes, got {text!r}") from None
+    if not 1 <= n <= 64:
+        raise argparse.ArgumentTypeError(f"expected 1..64 processes, got {n}")
+    return n
 
 
 def _check_writable(option: str, path: str) -> None:
@@ -209,13 +221,14 @@ def cmd_validate(args) -> int:
             print(f"  {row['quantity']} ({row['condition']}): ratio {row['ratio']:.3f}", file=sys.stderr)
 
     if not args.quiet:
-        print("computing the validation table (pilot-level trims, about a minute)", file=sys.stderr)
-    res = validate(callback=progress)
+        print(f"computing the validation table (pilot-level trims; {args.workers} process(es), "
+              f"about {77 if args.workers <= 1 else 35} s on a 2-core machine)", file=sys.stderr)
+    res = validate(callback=progress, workers=args.workers)
     if args.png:
         try:
             from .xv15.validation import curves
 
-            figure(args.png, res, curve_data=curves(quick=args.quick))
+            figure(args.png, res, curve_data=curves(quick=args.quick, result=res))
         except OSError as exc:
             return _err(f"cannot write --png {args.png}: {exc}", "validate")
         res["png"] = args.png
@@ -229,6 +242,10 @@ def cmd_validate(args) -> int:
         s = res["summary"]
         print(f"{s['within_15pct']} of {s['rows']} rows within 15 %; beyond 30 %: "
               f"{', '.join(s['beyond_30pct']) or 'none'}")
+        for r in res.get("supplementary", []):
+            print(f"supplementary (not counted): {r['ratio']:.3f} {'yes' if r['within_15pct'] else 'no'}  "
+                  f"{r['quantity']} ({r['condition']}): {r['published']} -> {r['model']}  [{r['source']}]\n"
+                  f"  {r['note']}")
     return EXIT_OK
 
 
@@ -271,11 +288,15 @@ def register(subparsers) -> None:
                                           "(pilot controls, mixer, governor, flaps): published value, "
                                           "model value, ratio, within 15 %.")
     v.add_argument("--json", action="store_true",
-                   help="print {rows: [{quantity, condition, published, model, ratio, within_15pct, ...}], summary}")
+                   help="print {rows: [{quantity, condition, published, model, ratio, within_15pct, ...}], summary, "
+                        "supplementary} (supplementary: checks the reference table does not list, not counted)")
     v.add_argument("--png", default="", help="also write the figure (corridor, power, pitch control power)")
     v.add_argument("--quick", action="store_true",
                    help="coarser curves for the --png figure (10 m/s steps, 3 nacelle angles): a quick look; "
                         "the table itself is the same")
+    v.add_argument("--workers", type=_workers_arg, default=min(6, os.cpu_count() or 1),
+                   help="processes for the six corridor limits, most of the time (default: the CPU count, "
+                        "at most 6; 1 = this process only); the numbers do not depend on it")
     v.add_argument("--quiet", action="store_true", help="no progress on stderr")
     v.set_defaults(func=cmd_validate)
 

@@ -72,6 +72,40 @@ def flapping_deg(V, nac, **kw):
     return _trim(V, nac, **kw).diagnostics["flapping_deg"]
 
 
+def attitude_response_deg_per_in(tr, input_name="stick_lon_in", stick_in=1.0, t_s=1.0, dt_s=0.02):
+    """Pitch attitude change after ``t_s`` seconds of a step of ``stick_in`` inches from the
+    trim ``tr``, every other cockpit control held (SCAS off), deg per inch: the nine
+    states integrated with RK4 (``dt_s``; 0.01 s and 0.005 s give the same to 1e-7 deg),
+    the mean magnitude of the aft and the forward step."""
+    pl = _plant()
+    j = pl.input_names.index(input_name)
+    X = np.vstack([tr.inputs, tr.inputs])
+    X[0, j] += stick_in
+    X[1, j] -= stick_in
+
+    def f(states):
+        Y = X.copy()
+        Y[:, :9] = states
+        return pl.evaluate_batch(Y, check_bounds=False).outputs
+
+    x = X[:, :9].copy()
+    for _ in range(int(round(t_s / dt_s))):
+        k1 = f(x)
+        k2 = f(x + 0.5 * dt_s * k1)
+        k3 = f(x + 0.5 * dt_s * k2)
+        k4 = f(x + dt_s * k3)
+        x = x + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    dtheta_deg = np.degrees(np.abs(x[:, 4] - tr.inputs[4]))
+    return float(dtheta_deg.mean() / stick_in)
+
+
+def first_order_attitude_deg(sensitivity, damping, t_s=1.0):
+    """Attitude after ``t_s`` of a first-order rate response q' = sensitivity - damping q to
+    a unit step (deg): the reading behind Table 8.3.2's "attitude in 1 second"."""
+    M = float(damping)
+    return math.degrees(sensitivity * (M * t_s - 1.0 + math.exp(-M * t_s)) / M**2)
+
+
 def _positive_stall(r):
     d = r.diagnostics
     return (not r.converged) or d["alpha_wing_deg"] > d["wing_stall_deg"]
@@ -139,13 +173,54 @@ def _row(quantity, condition, source, published, model):
     rnd = (lambda v: [round(x, 4) for x in v]) if multi else (lambda v: round(v, 4))
     return {"quantity": quantity, "condition": condition, "published": published, "model": rnd(model),
             "ratio": round(worst, 4), "within_15pct": bool(ok), "ratios": [round(r, 4) for r in ratios],
-            "source": source}
+            "source": source, "basis": _basis(source)}
 
 
-def validate(callback=None) -> dict:
+def _basis(source):
+    """What kind of number the published value is, by its report."""
+    if source.startswith("TM X-62407"):
+        return "prediction (1975, before the first flight in 1977)"
+    if source.startswith("TM-89428"):
+        return "flight test, frequency-domain identification"
+    return "report figure (1980)"
+
+
+_LIMIT_JOBS = tuple((n, f) for f in (40.0, 0.0) for n in (30.0, 70.0, 90.0))
+
+
+def _corridor_limits(workers, jobs=_LIMIT_JOBS, **opts):
+    """The low-speed limits of ``jobs`` ((nacelle, flap) pairs; the table's six by
+    default; ``opts`` go to :func:`low_speed_limit`): a function returning them, computed
+    here (``workers`` <= 1) or on ``workers`` processes started now (``forkserver``, safe
+    beside rclpy's threads) while the caller computes the other rows.  Each limit is the
+    same function of its arguments either way."""
+    if workers <= 1:
+        return lambda: [low_speed_limit(n, f, **opts) for n, f in jobs]
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    pool = ProcessPoolExecutor(min(int(workers), len(jobs)), mp_context=mp.get_context("forkserver"))
+    futures = [pool.submit(low_speed_limit, n, f, **opts) for n, f in jobs]
+
+    def get():
+        try:
+            return [fu.result() for fu in futures]
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+    return get
+
+
+def validate(callback=None, workers: int = 1) -> dict:
     """Every row of the validation table: {"rows": [...], "summary": {...}}.
 
-    ``callback(row)`` is called after each row (progress)."""
+    ``callback(row)`` is called after each row (progress); ``workers`` > 1 computes the
+    six corridor limits (most of the time) on that many processes, with the same
+    numbers.  ``"rows"`` and ``"summary"``
+    are the reference table's 16 rows and nothing else; ``"supplementary"`` holds checks
+    from the same sources that the reference does not list (counted in no summary): the
+    hover 1-second attitude response of Table 8.3.2, which shows that table's pitch
+    damping and 1-second response are not consistent with each other."""
     rows = []
 
     def add(*a):
@@ -153,6 +228,7 @@ def validate(callback=None) -> dict:
         if callback is not None:
             callback(rows[-1])
 
+    limits = _corridor_limits(workers)
     hv = _trim(0.0, 0.0)
     W = P.MASS_KG * P.G_MPS2
     add("hover power, kW at the rotors", "SL, 565 rpm, 13,000 lb", "TM X-62407 Fig 5.4.2, s5.1",
@@ -182,13 +258,26 @@ def validate(callback=None) -> dict:
         [2.4, 1.8, 1.1], [flapping_deg(_kt(v), 30.0) for v in (100, 117, 139)])
     add("trim rotor flapping, helicopter mode, deg", "36 / 100 kt", "TM X-62407 Fig 7.3.1",
         [4.2, 2.0], [flapping_deg(_kt(v), 0.0) for v in (36, 100)])
+    lim = limits()
     add("conversion corridor low-speed limit, m/s", "mast 60 / 20 / 0 deg, flaps 40/25",
-        "TM X-62407 Fig 5.4.1", [31.0, 45.0, 49.0], [low_speed_limit(n, 40.0) for n in (30.0, 70.0, 90.0)])
+        "TM X-62407 Fig 5.4.1", [31.0, 45.0, 49.0], lim[:3])
     add("conversion corridor low-speed limit, m/s", "mast 60 / 20 / 0 deg, flaps 0",
-        "TM-81244 Fig 14", [[47.0, 53.0], [56.0, 63.0], [57.0, 65.0]],
-        [low_speed_limit(n, 0.0) for n in (30.0, 70.0, 90.0)])
+        "TM-81244 Fig 14", [[47.0, 53.0], [56.0, 63.0], [57.0, 65.0]], lim[3:])
     add("conversion corridor high-speed limit, m/s", "mast 60 deg, cruise torque limit (1,417 kW)",
         "TM X-62407 Fig 5.4.1", 80.0, high_speed_limit(30.0, 1417.0))
+    sup = []
+    d_hover = -_derivative(hv, "q", "q_dot", 0.01)
+    s_hover = abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05))
+    sup.append(_row("hover pitch attitude in 1 s per inch of fore-aft stick, deg/in", "SCAS off",
+                    "TM X-62407 Table 8.3.2", 9.0, attitude_response_deg_per_in(hv)))
+    sup[-1]["note"] = (f"not a row of reference/xv15-validation.md: the same table's 1-second response. "
+                       f"A first-order response with the table's own 0.35 rad/s^2/in and damping 0.85 1/s "
+                       f"gives {first_order_attitude_deg(0.35, 0.85):.2f} deg/in, not 9.0; 9.0 needs a "
+                       f"damping of about 0.33 1/s. With the model's {s_hover:.3f} rad/s^2/in and "
+                       f"{d_hover:.3f} 1/s the first-order value is "
+                       f"{first_order_attitude_deg(s_hover, d_hover):.2f} deg/in.")
+    if callback is not None:
+        callback(sup[-1])
     n_ok = sum(r["within_15pct"] for r in rows)
     worst = max(rows, key=lambda r: abs(math.log(r["ratio"])) if r["ratio"] > 0 and math.isfinite(r["ratio"])
                 else math.inf)
@@ -196,19 +285,34 @@ def validate(callback=None) -> dict:
                 if not (all(math.isfinite(x) and abs(x - 1.0) <= 0.30 for x in r["ratios"]))]
     return {"rows": rows, "summary": {"rows": len(rows), "within_15pct": n_ok, "beyond_30pct": beyond30,
                                       "worst": {"quantity": worst["quantity"], "condition": worst["condition"],
-                                                "ratio": worst["ratio"]}}}
+                                                "ratio": worst["ratio"]}},
+            "supplementary": sup}
 
 
-def curves(quick: bool = False):
+def curves(quick: bool = False, result=None):
     """The model's curves behind the figure: corridor limits by nacelle, power and pitch
     control power by airspeed (pilot-level trims). ``quick``: 3 nacelle angles, 10 m/s
-    steps and 2.5 m/s limit refinement instead of 4, 5 and 1 (about 4x fewer trims)."""
+    steps and 2.5 m/s limit refinement instead of 4, 5 and 1 (about 4x fewer trims).
+    ``result`` (of :func:`validate`): its corridor rows (nacelle 30 / 70 / 90, refined to
+    0.25 m/s) are used instead of computing those limits again."""
     out = {}
-    nacs = [0.0, 30.0, 70.0, 90.0] if quick else [0.0, 30.0, 50.0, 70.0, 90.0]
+    nacs = [0.0, 30.0, 50.0, 70.0, 90.0] if not quick else [0.0, 30.0, 70.0, 90.0]
     step, refine = (10.0, 2.5) if quick else (5.0, 1.0)
+    known = {}
+    if result is not None:
+        for r in result["rows"]:
+            for flap, cond in ((40.0, "flaps 40/25"), (0.0, "flaps 0")):
+                if r["quantity"] == "conversion corridor low-speed limit, m/s" and r["condition"].endswith(cond):
+                    known.update({(n, flap): v for n, v in zip((30.0, 70.0, 90.0), r["model"])})
+
+    def limit(n, flap):
+        if (n, flap) in known:
+            return known[(n, flap)]
+        return low_speed_limit(n, flap, step=step / 2, refine_mps=refine)
+
     out["corridor"] = {"nacelle_deg": nacs[1:],
-                       "low_flaps40": [low_speed_limit(n, 40.0, step=step / 2, refine_mps=refine) for n in nacs[1:]],
-                       "low_flaps0": [low_speed_limit(n, 0.0, step=step / 2, refine_mps=refine) for n in nacs[1:]]}
+                       "low_flaps40": [limit(n, 40.0) for n in nacs[1:]],
+                       "low_flaps0": [limit(n, 0.0) for n in nacs[1:]]}
     pw = {}
     for label, nac, kw, Vs in (("helicopter", 0.0, {}, np.arange(0.0, 61.0, step)),
                                ("nacelle 30, flaps 40/25", 30.0, {}, np.arange(35.0, 86.0, step)),
@@ -232,7 +336,7 @@ def figure(path, result=None, curve_data=None):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    cd = curves() if curve_data is None else curve_data
+    cd = curves(result=result) if curve_data is None else curve_data
     fig, axs = plt.subplots(1, 3, figsize=(15, 4.8))
     ax = axs[0]
     c = cd["corridor"]
