@@ -1,5 +1,8 @@
 """The launcher: the three nodes as processes and in one process give the embedded numbers."""
 import os
+import signal
+import threading
+import time
 
 import pytest
 
@@ -37,6 +40,47 @@ def test_processes_equal_embedded_and_spread_over_two_model_nodes(embedded, tmp_
     assert r["optimized"]["mse"] == embedded["optimized"]["mse"]
     assert r["launch"]["ros_domain_id"] == os.environ["ROS_DOMAIN_ID"]
     assert r["launch"]["discovery_range"] == "LOCALHOST"
+
+
+def _pids_with_arg(prefix, suffix):
+    """Processes with a command-line argument that starts with ``prefix`` and ends with ``suffix``."""
+    pids = []
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            try:
+                with open(f"/proc/{d}/cmdline", "rb") as fh:
+                    args = fh.read().decode(errors="replace").split("\0")
+            except OSError:
+                continue
+            if any(a.startswith(prefix) and a.endswith(suffix) for a in args):
+                pids.append(int(d))
+    return pids
+
+
+def test_a_lost_model_node_of_two_does_not_stop_the_run(tmp_path):
+    """--model-nodes 2, one model node killed as it starts: the run goes on with the
+    other, gives the embedded numbers and lists the lost node."""
+    opts = {"generations": 40, "figures": False, "random_draws": 5}
+    expected = run_case("peaks20", seed=3, out_dir=tmp_path / "emb", **opts)
+    killed, stop = [], threading.Event()
+
+    def killer():  # the launch runs in the main thread, as for a user
+        while not killed and not stop.is_set():
+            for pid in _pids_with_arg(f"__ns:=/tilt_{os.getpid()}_", "/model1"):
+                os.kill(pid, signal.SIGTERM)
+                killed.append(pid)
+            time.sleep(0.02)
+
+    t = threading.Thread(target=killer, daemon=True)
+    t.start()
+    try:
+        r = launch("peaks20", seed=3, model_nodes=2, options=opts, out_dir=tmp_path / "pr", quiet=True)
+    finally:
+        stop.set()
+        t.join(timeout=5.0)
+    assert killed
+    assert list(r["launch"]["lost_model_nodes"]) == ["model_node_model1"]
+    assert r["optimized"]["mse"] == expected["optimized"]["mse"]
 
 
 def test_unknown_case_fails_before_starting_anything():

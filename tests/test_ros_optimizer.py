@@ -146,6 +146,31 @@ def test_model_node_gone_raises_clear_error_without_hanging(ctx):
         remote.close()
 
 
+def test_a_gone_model_node_costs_no_timeout_when_another_is_ready(ctx):
+    """Two model nodes, one gone before the batch: its part goes to the other at once
+    (no timeout, no retry), with the same numbers."""
+    local = get_plant("peaks")
+    live = ros_env.SpinThread(ModelNode(context=ctx, namespace="/m8"))
+    gone = ros_env.SpinThread(ModelNode(context=ctx, namespace="/m9"))
+    remote = RosModelPlant("peaks", context=ctx, namespaces=["/m8", "/m9"], timeout=5.0, retries=2)
+    try:
+        X = _points(local, 40, seed=11)
+        assert remote.wait_for_service(5.0)
+        np.testing.assert_array_equal(remote.evaluate(X), local.evaluate(X))
+        gone.close()
+        deadline = time.monotonic() + 5.0
+        while remote.clients[1].service_is_ready() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert not remote.clients[1].service_is_ready()
+        before, t0 = live.node.n_requests, time.monotonic()
+        np.testing.assert_array_equal(remote.evaluate(X), local.evaluate(X))
+        assert time.monotonic() - t0 < 2.0 and remote.n_retries == 0
+        assert live.node.n_requests == before + 2  # both parts
+    finally:
+        remote.close()
+        live.close()
+
+
 def test_optimizer_node_run_case_matches_in_process(ctx, model_nodes):
     from tilt_optimizer.ros.optimizer_node import OptimizerNode
     from runs import run as run_case

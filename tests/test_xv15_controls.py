@@ -209,7 +209,8 @@ def test_cli_validate_json_and_png(validate_cli):
     assert res["summary"]["within_15pct"] == sum(r["within_15pct"] for r in rows)
     # the supplementary check is reported beside the table, never counted in it
     sup = res["supplementary"]
-    assert [r["source"] for r in sup] == ["TM X-62407 Table 8.3.2"] and "0.33" in sup[0]["note"]
+    assert [r["source"] for r in sup] == ["TM X-62407 Table 8.3.2"] and "damping of 0.33 1/s" in sup[0]["note"]
+    assert all(r["basis"].startswith(("prediction (1975", "flight test", "report figure")) for r in rows)
     assert sup[0]["ratio"] == pytest.approx(sup[0]["model"] / 9.0, rel=1e-3)
     assert res["summary"]["rows"] == 16
     by = {(r["quantity"], r["condition"]): r for r in rows}
@@ -232,11 +233,17 @@ def test_hover_attitude_response_is_the_first_order_response_of_its_derivatives(
     assert hv.converged
     damping = -V._derivative(hv, "q", "q_dot", 0.01)
     sens = abs(V._derivative(hv, "stick_lon_in", "q_dot", 0.05))
-    flown = V.attitude_response_deg_per_in(hv)
+    flown, fwd, aft = V.attitude_response_deg_per_in(hv, details=True)
+    assert fwd < 0.0 < aft and flown == pytest.approx(0.5 * (aft - fwd))  # forward stick: nose down
     assert flown == pytest.approx(V.first_order_attitude_deg(sens, damping), rel=0.03)
     assert flown < math.degrees(sens / 2.0)  # undamped: sens t^2 / 2
-    assert V.first_order_attitude_deg(0.35, 0.85) < 9.0 * 0.86  # the table's own numbers disagree
-    assert V.first_order_attitude_deg(0.30, 1.54) == pytest.approx(5.3, rel=0.05)  # SCAS on agrees
+    # the first-order helper against a numerical solution of q' = S - M q, theta' = q
+    from scipy.integrate import solve_ivp
+
+    for S, M in ((0.35, 0.85), (0.30, 1.54), (0.5, 1e-6), (0.2, 4.0)):
+        sol = solve_ivp(lambda t, y: [S - M * y[0], y[0]], (0.0, 1.0), [0.0, 0.0], rtol=1e-11, atol=1e-13)
+        assert V.first_order_attitude_deg(S, M) == pytest.approx(math.degrees(sol.y[1, -1]), rel=1e-7)
+    assert V.first_order_attitude_deg(0.35, V.damping_for_attitude(0.35, 9.0)) == pytest.approx(9.0)
     X = np.vstack([hv.inputs, hv.inputs])
     X[0, PI["stick_lon_in"]] += 1.0
     X[1, PI["stick_lon_in"]] -= 1.0
@@ -249,9 +256,15 @@ def test_corridor_limits_on_processes_are_the_limits_of_one():
 
     jobs = [(30.0, 40.0), (30.0, 0.0)]
     coarse = {"v_lo": 25.0, "v_hi": 65.0, "step": 10.0, "refine_mps": 2.5}
-    here = V._corridor_limits(1, jobs, **coarse)()
+    here = V._CorridorLimits(1, jobs, **coarse).get()
     assert all(math.isfinite(v) for v in here) and here[0] < here[1]  # flaps lower it
-    assert V._corridor_limits(2, jobs, **coarse)() == here  # same numbers, same order
+    assert V._CorridorLimits(2, jobs, **coarse).get() == here  # same numbers, same order
+    # an error in a worker names its job; close() stops the pool at once
+    bad = V._CorridorLimits(2, [(30.0, 40.0), (95.0, 0.0)], **coarse)
+    with pytest.raises(RuntimeError, match="nacelle 95 deg, flaps 0 failed in a worker"):
+        bad.get()
+    bad.close()
+    assert bad.pool is None
 
 
 @pytest.mark.parametrize("bad", ["0", "two", "65"])

@@ -31,6 +31,11 @@ def _err(msg: str, command: str = "") -> int:
     return EXIT_USAGE
 
 
+def _cpus() -> int:
+    """CPUs this process may run on (its affinity where the OS says)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 def _workers_arg(text: str) -> int:
     """--workers: a whole number of processes, 1..64."""
     try:
@@ -221,8 +226,8 @@ def cmd_validate(args) -> int:
             print(f"  {row['quantity']} ({row['condition']}): ratio {row['ratio']:.3f}", file=sys.stderr)
 
     if not args.quiet:
-        print(f"computing the validation table (pilot-level trims; {args.workers} process(es), "
-              f"about {77 if args.workers <= 1 else 35} s on a 2-core machine)", file=sys.stderr)
+        print(f"computing the validation table (pilot-level trims; the corridor limits on "
+              f"{min(args.workers, 6)} process(es); about a minute)", file=sys.stderr)
     res = validate(callback=progress, workers=args.workers)
     if args.png:
         try:
@@ -294,7 +299,7 @@ def register(subparsers) -> None:
     v.add_argument("--quick", action="store_true",
                    help="coarser curves for the --png figure (10 m/s steps, 3 nacelle angles): a quick look; "
                         "the table itself is the same")
-    v.add_argument("--workers", type=_workers_arg, default=min(6, os.cpu_count() or 1),
+    v.add_argument("--workers", type=_workers_arg, default=min(6, _cpus()),
                    help="processes for the six corridor limits, most of the time (default: the CPU count, "
                         "at most 6; 1 = this process only); the numbers do not depend on it")
     v.add_argument("--quiet", action="store_true", help="no progress on stderr")

@@ -72,38 +72,61 @@ def flapping_deg(V, nac, **kw):
     return _trim(V, nac, **kw).diagnostics["flapping_deg"]
 
 
-def attitude_response_deg_per_in(tr, input_name="stick_lon_in", stick_in=1.0, t_s=1.0, dt_s=0.02):
+def attitude_response_deg_per_in(tr, input_name="stick_lon_in", stick_in=1.0, t_s=1.0, dt_s=0.02,
+                                 details=False):
     """Pitch attitude change after ``t_s`` seconds of a step of ``stick_in`` inches from the
     trim ``tr``, every other cockpit control held (SCAS off), deg per inch: the nine
-    states integrated with RK4 (``dt_s``; 0.01 s and 0.005 s give the same to 1e-7 deg),
-    the mean magnitude of the aft and the forward step."""
+    states integrated with RK4 (steps of at most ``dt_s``; 0.05 s to 0.005 s give the same
+    to 2e-7 deg), the signed mean (aft step minus forward step) / 2, so nose up for aft
+    stick counts positive and a reversed response shows as a negative value.
+    ``details``: also the forward and the aft step's own changes, deg per inch."""
     pl = _plant()
     j = pl.input_names.index(input_name)
     X = np.vstack([tr.inputs, tr.inputs])
     X[0, j] += stick_in
     X[1, j] -= stick_in
+    n_steps = max(1, math.ceil(t_s / dt_s - 1e-9))
+    h = t_s / n_steps
 
     def f(states):
         Y = X.copy()
         Y[:, :9] = states
-        return pl.evaluate_batch(Y, check_bounds=False).outputs
+        res = pl.evaluate_batch(Y, check_bounds=False)
+        if not res.ok.all():
+            raise RuntimeError(f"the model did not converge along the {input_name} step response: "
+                               f"{[m for m in res.messages if m]}")
+        return res.outputs
 
     x = X[:, :9].copy()
-    for _ in range(int(round(t_s / dt_s))):
+    for _ in range(n_steps):
         k1 = f(x)
-        k2 = f(x + 0.5 * dt_s * k1)
-        k3 = f(x + 0.5 * dt_s * k2)
-        k4 = f(x + dt_s * k3)
-        x = x + dt_s / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
-    dtheta_deg = np.degrees(np.abs(x[:, 4] - tr.inputs[4]))
-    return float(dtheta_deg.mean() / stick_in)
+        k2 = f(x + 0.5 * h * k1)
+        k3 = f(x + 0.5 * h * k2)
+        k4 = f(x + h * k3)
+        x = x + h / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4)
+    fwd, aft = np.degrees(x[:, 4] - tr.inputs[4]) / stick_in
+    mean = float(0.5 * (aft - fwd))
+    return (mean, float(fwd), float(aft)) if details else mean
 
 
 def first_order_attitude_deg(sensitivity, damping, t_s=1.0):
     """Attitude after ``t_s`` of a first-order rate response q' = sensitivity - damping q to
-    a unit step (deg): the reading behind Table 8.3.2's "attitude in 1 second"."""
-    M = float(damping)
-    return math.degrees(sensitivity * (M * t_s - 1.0 + math.exp(-M * t_s)) / M**2)
+    a unit step from rest (deg): theta = S (M t - 1 + exp(-M t)) / M^2, the reading behind
+    Table 8.3.2's "attitude in 1 second" (its series S t^2 / 2 (1 - M t / 3 + (M t)^2 / 12)
+    where M t is small)."""
+    M, S, t = float(damping), float(sensitivity), float(t_s)
+    x = M * t
+    if abs(x) < 1e-3:
+        return math.degrees(S * t * t / 2.0 * (1.0 - x / 3.0 + x * x / 12.0))
+    return math.degrees(S * (x - 1.0 + math.exp(-x)) / M**2)
+
+
+def damping_for_attitude(sensitivity, attitude_deg, t_s=1.0):
+    """The first-order damping (1/s) at which ``sensitivity`` gives ``attitude_deg`` after
+    ``t_s`` (:func:`first_order_attitude_deg` solved for M)."""
+    from scipy.optimize import brentq
+
+    return float(brentq(lambda M: first_order_attitude_deg(sensitivity, M, t_s) - attitude_deg, 0.0, 50.0))
 
 
 def _positive_stall(r):
@@ -176,47 +199,67 @@ def _row(quantity, condition, source, published, model):
             "source": source, "basis": _basis(source)}
 
 
+_BASIS = {"TM X-62407": "prediction (1975, before the first flight in 1977)",
+          "TM-89428": "flight test, frequency-domain identification",
+          "TM-81244": "report figure (1980)"}
+
+
 def _basis(source):
     """What kind of number the published value is, by its report."""
-    if source.startswith("TM X-62407"):
-        return "prediction (1975, before the first flight in 1977)"
-    if source.startswith("TM-89428"):
-        return "flight test, frequency-domain identification"
-    return "report figure (1980)"
+    for report, basis in _BASIS.items():
+        if source.startswith(report):
+            return basis
+    raise ValueError(f"no basis known for the source {source!r}")
 
 
 _LIMIT_JOBS = tuple((n, f) for f in (40.0, 0.0) for n in (30.0, 70.0, 90.0))
 
 
-def _corridor_limits(workers, jobs=_LIMIT_JOBS, **opts):
+class _CorridorLimits:
     """The low-speed limits of ``jobs`` ((nacelle, flap) pairs; the table's six by
-    default; ``opts`` go to :func:`low_speed_limit`): a function returning them, computed
-    here (``workers`` <= 1) or on ``workers`` processes started now (``forkserver``, safe
-    beside rclpy's threads) while the caller computes the other rows.  Each limit is the
-    same function of its arguments either way."""
-    if workers <= 1:
-        return lambda: [low_speed_limit(n, f, **opts) for n, f in jobs]
-    import multiprocessing as mp
-    from concurrent.futures import ProcessPoolExecutor
+    default; ``opts`` go to :func:`low_speed_limit`), computed in :meth:`get` (``workers``
+    <= 1) or on ``workers`` processes started at once (a ``forkserver`` pool, safe beside
+    rclpy's threads) while the caller computes the other rows.  Each limit is the same
+    function of its arguments either way.  :meth:`close` (also on an error or Ctrl-C)
+    stops the workers at once.  A script that calls this with ``workers`` > 1 must start
+    under ``if __name__ == "__main__":``, as for any process pool."""
 
-    pool = ProcessPoolExecutor(min(int(workers), len(jobs)), mp_context=mp.get_context("forkserver"))
-    futures = [pool.submit(low_speed_limit, n, f, **opts) for n, f in jobs]
+    def __init__(self, workers, jobs=_LIMIT_JOBS, **opts):
+        self.jobs, self.opts, self.pool, self.results = list(jobs), opts, None, None
+        if workers > 1:
+            import multiprocessing as mp
 
-    def get():
-        try:
-            return [fu.result() for fu in futures]
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = mp.get_context("forkserver").Pool(min(int(workers), len(self.jobs)))
+            self.results = [self.pool.apply_async(low_speed_limit, (n, f), opts) for n, f in self.jobs]
 
-    return get
+    def get(self):
+        if self.pool is None:
+            return [low_speed_limit(n, f, **self.opts) for n, f in self.jobs]
+        out = []
+        for (n, f), r in zip(self.jobs, self.results):
+            try:
+                out.append(r.get())
+            except Exception as exc:
+                raise RuntimeError(f"the low-speed limit at nacelle {n:g} deg, flaps {f:g} failed in a worker "
+                                   f"process: {type(exc).__name__}: {exc}") from exc
+        self.pool.close()
+        self.pool.join()
+        self.pool = None
+        return out
+
+    def close(self):
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
 
 
 def validate(callback=None, workers: int = 1) -> dict:
     """Every row of the validation table: {"rows": [...], "summary": {...}}.
 
-    ``callback(row)`` is called after each row (progress); ``workers`` > 1 computes the
-    six corridor limits (most of the time) on that many processes, with the same
-    numbers.  ``"rows"`` and ``"summary"``
+    ``callback(row)`` is called after each row and after the supplementary check
+    (progress); ``workers`` > 1 computes the six corridor limits (most of the time) on
+    that many processes (at most 6), with the same numbers.  ``"rows"`` and ``"summary"``
     are the reference table's 16 rows and nothing else; ``"supplementary"`` holds checks
     from the same sources that the reference does not list (counted in no summary): the
     hover 1-second attitude response of Table 8.3.2, which shows that table's pitch
@@ -228,56 +271,61 @@ def validate(callback=None, workers: int = 1) -> dict:
         if callback is not None:
             callback(rows[-1])
 
-    limits = _corridor_limits(workers)
-    hv = _trim(0.0, 0.0)
-    W = P.MASS_KG * P.G_MPS2
-    add("hover power, kW at the rotors", "SL, 565 rpm, 13,000 lb", "TM X-62407 Fig 5.4.2, s5.1",
-        1316.0, hv.diagnostics["power_total_kW"])
-    T = hv.diagnostics["thrust_total_N"]
-    add("hover download, % of thrust", "flaps deflected", "TM X-62407 s5.1", 7.0, 100.0 * (T - W) / T)
-    add("hover pitch damping -Mq, 1/s", "SCAS off", "TM X-62407 Table 8.3.2",
-        0.85, -_derivative(hv, "q", "q_dot", 0.01))
-    add("hover pitch control power, rad/s^2 (full fore-aft stick)", "SCAS off, +-4.8 in",
-        "TM X-62407 Table 8.3.2", 1.68, abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05)) * STICK_LON_IN)
-    add("hover heave damping Zw, 1/s", "hover", "TM-89428", -0.105, _derivative(hv, "w", "w_dot", 0.1))
-    add("power required, helicopter mode, kW", "40 kt / 58 kt", "TM X-62407 Fig 5.4.2",
-        [780.0, 631.0], [power_kw(_kt(40), 0.0), power_kw(_kt(58), 0.0)])
-    add("power required, mast 60 deg (nacelle 30), kW", "97 kt, flaps 40/25", "TM X-62407 Fig 5.4.2",
-        718.0, power_kw(_kt(97), 30.0, flap_deg=40.0))
-    add("power required, airplane mode, kW", "458 rpm, 207 kt", "TM X-62407 Figs 5.5.1, 6.2.5",
-        870.0, power_kw(_kt(207), 90.0, rpm=458.0, flap_deg=0.0))
-    add("power required, airplane mode, kW", "458 rpm, 260 kt", "TM X-62407 Figs 5.5.1, 6.2.5",
-        1417.0, power_kw(_kt(260), 90.0, rpm=458.0, flap_deg=0.0))
-    add("pitch control power per inch, airplane mode, rad/s^2/in", "458 rpm, flaps up, 194 / 253 kt",
-        "TM X-62407 Fig 8.3.2", [2.4, 3.7],
-        [pitch_control_power_per_in(_kt(v), 90.0, rpm=458.0, flap_deg=0.0) for v in (194, 253)])
-    add("pitch control power per inch, mast 60 deg, rad/s^2/in", "flaps 40/25, 115 / 155 kt",
-        "TM X-62407 Fig 8.3.1", [0.60, 0.74],
-        [pitch_control_power_per_in(_kt(v), 30.0, flap_deg=40.0) for v in (115, 155)])
-    add("trim rotor flapping, mast 60 deg, deg", "100 / 117 / 139 kt", "TM X-62407 Fig 7.3.1",
-        [2.4, 1.8, 1.1], [flapping_deg(_kt(v), 30.0) for v in (100, 117, 139)])
-    add("trim rotor flapping, helicopter mode, deg", "36 / 100 kt", "TM X-62407 Fig 7.3.1",
-        [4.2, 2.0], [flapping_deg(_kt(v), 0.0) for v in (36, 100)])
-    lim = limits()
-    add("conversion corridor low-speed limit, m/s", "mast 60 / 20 / 0 deg, flaps 40/25",
-        "TM X-62407 Fig 5.4.1", [31.0, 45.0, 49.0], lim[:3])
-    add("conversion corridor low-speed limit, m/s", "mast 60 / 20 / 0 deg, flaps 0",
-        "TM-81244 Fig 14", [[47.0, 53.0], [56.0, 63.0], [57.0, 65.0]], lim[3:])
-    add("conversion corridor high-speed limit, m/s", "mast 60 deg, cruise torque limit (1,417 kW)",
-        "TM X-62407 Fig 5.4.1", 80.0, high_speed_limit(30.0, 1417.0))
-    sup = []
-    d_hover = -_derivative(hv, "q", "q_dot", 0.01)
-    s_hover = abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05))
-    sup.append(_row("hover pitch attitude in 1 s per inch of fore-aft stick, deg/in", "SCAS off",
-                    "TM X-62407 Table 8.3.2", 9.0, attitude_response_deg_per_in(hv)))
-    sup[-1]["note"] = (f"not a row of reference/xv15-validation.md: the same table's 1-second response. "
-                       f"A first-order response with the table's own 0.35 rad/s^2/in and damping 0.85 1/s "
-                       f"gives {first_order_attitude_deg(0.35, 0.85):.2f} deg/in, not 9.0; 9.0 needs a "
-                       f"damping of about 0.33 1/s. With the model's {s_hover:.3f} rad/s^2/in and "
-                       f"{d_hover:.3f} 1/s the first-order value is "
-                       f"{first_order_attitude_deg(s_hover, d_hover):.2f} deg/in.")
-    if callback is not None:
-        callback(sup[-1])
+    limits = _CorridorLimits(workers)
+    try:
+        hv = _trim(0.0, 0.0)
+        W = P.MASS_KG * P.G_MPS2
+        add("hover power, kW at the rotors", "SL, 565 rpm, 13,000 lb", "TM X-62407 Fig 5.4.2, s5.1",
+            1316.0, hv.diagnostics["power_total_kW"])
+        T = hv.diagnostics["thrust_total_N"]
+        add("hover download, % of thrust", "flaps deflected", "TM X-62407 s5.1", 7.0, 100.0 * (T - W) / T)
+        add("hover pitch damping -Mq, 1/s", "SCAS off", "TM X-62407 Table 8.3.2",
+            0.85, -_derivative(hv, "q", "q_dot", 0.01))
+        add("hover pitch control power, rad/s^2 (full fore-aft stick)", "SCAS off, +-4.8 in",
+            "TM X-62407 Table 8.3.2", 1.68, abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05)) * STICK_LON_IN)
+        add("hover heave damping Zw, 1/s", "hover", "TM-89428", -0.105, _derivative(hv, "w", "w_dot", 0.1))
+        add("power required, helicopter mode, kW", "40 kt / 58 kt", "TM X-62407 Fig 5.4.2",
+            [780.0, 631.0], [power_kw(_kt(40), 0.0), power_kw(_kt(58), 0.0)])
+        add("power required, mast 60 deg (nacelle 30), kW", "97 kt, flaps 40/25", "TM X-62407 Fig 5.4.2",
+            718.0, power_kw(_kt(97), 30.0, flap_deg=40.0))
+        add("power required, airplane mode, kW", "458 rpm, 207 kt", "TM X-62407 Figs 5.5.1, 6.2.5",
+            870.0, power_kw(_kt(207), 90.0, rpm=458.0, flap_deg=0.0))
+        add("power required, airplane mode, kW", "458 rpm, 260 kt", "TM X-62407 Figs 5.5.1, 6.2.5",
+            1417.0, power_kw(_kt(260), 90.0, rpm=458.0, flap_deg=0.0))
+        add("pitch control power per inch, airplane mode, rad/s^2/in", "458 rpm, flaps up, 194 / 253 kt",
+            "TM X-62407 Fig 8.3.2", [2.4, 3.7],
+            [pitch_control_power_per_in(_kt(v), 90.0, rpm=458.0, flap_deg=0.0) for v in (194, 253)])
+        add("pitch control power per inch, mast 60 deg, rad/s^2/in", "flaps 40/25, 115 / 155 kt",
+            "TM X-62407 Fig 8.3.1", [0.60, 0.74],
+            [pitch_control_power_per_in(_kt(v), 30.0, flap_deg=40.0) for v in (115, 155)])
+        add("trim rotor flapping, mast 60 deg, deg", "100 / 117 / 139 kt", "TM X-62407 Fig 7.3.1",
+            [2.4, 1.8, 1.1], [flapping_deg(_kt(v), 30.0) for v in (100, 117, 139)])
+        add("trim rotor flapping, helicopter mode, deg", "36 / 100 kt", "TM X-62407 Fig 7.3.1",
+            [4.2, 2.0], [flapping_deg(_kt(v), 0.0) for v in (36, 100)])
+        lim = limits.get()
+        add("conversion corridor low-speed limit, m/s", "mast 60 / 20 / 0 deg, flaps 40/25",
+            "TM X-62407 Fig 5.4.1", [31.0, 45.0, 49.0], lim[:3])
+        add("conversion corridor low-speed limit, m/s", "mast 60 / 20 / 0 deg, flaps 0",
+            "TM-81244 Fig 14", [[47.0, 53.0], [56.0, 63.0], [57.0, 65.0]], lim[3:])
+        add("conversion corridor high-speed limit, m/s", "mast 60 deg, cruise torque limit (1,417 kW)",
+            "TM X-62407 Fig 5.4.1", 80.0, high_speed_limit(30.0, 1417.0))
+        sup = []
+        d_hover = -_derivative(hv, "q", "q_dot", 0.01)
+        s_hover = abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05))
+        att, fwd, aft = attitude_response_deg_per_in(hv, details=True)
+        sup.append(_row("hover pitch attitude in 1 s per inch of fore-aft stick, deg/in", "SCAS off",
+                        "TM X-62407 Table 8.3.2", 9.0, att))
+        sup[-1]["note"] = (f"not a row of reference/xv15-validation.md: the same table's 1-second response "
+                           f"(the model: {fwd:+.2f} deg forward, {aft:+.2f} deg aft per inch). A first-order "
+                           f"response with the table's own 0.35 rad/s^2/in and damping 0.85 1/s gives "
+                           f"{first_order_attitude_deg(0.35, 0.85):.2f} deg/in, not 9.0; 9.0 needs a damping "
+                           f"of {damping_for_attitude(0.35, 9.0):.2f} 1/s. With the model's {s_hover:.3f} "
+                           f"rad/s^2/in and {d_hover:.3f} 1/s the first-order value is "
+                           f"{first_order_attitude_deg(s_hover, d_hover):.2f} deg/in.")
+        if callback is not None:
+            callback(sup[-1])
+    finally:
+        limits.close()
     n_ok = sum(r["within_15pct"] for r in rows)
     worst = max(rows, key=lambda r: abs(math.log(r["ratio"])) if r["ratio"] > 0 and math.isfinite(r["ratio"])
                 else math.inf)

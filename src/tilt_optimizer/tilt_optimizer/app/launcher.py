@@ -298,8 +298,8 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
         else:
             procs = _Processes(Path("build") / "launch_logs" / ns.strip("/").replace("/", "_"), quiet)
             for mns in namespaces:
-                procs.start(f"model_node{mns[len(ns):].replace('/', '_')}",
-                            _node_command("tilt_model", "model_node", ["-r", f"__ns:={mns}"]), env)
+                procs.start(_model_node_name(ns, mns),
+                            _node_command("tilt_model", "model_node", ["-r", f"__ns:={mns}"]), env, group="model")
             procs.start("optimizer_node", _node_command(
                 "tilt_optimizer", "optimizer_node", ["-r", f"__ns:={ns}",
                                                      "-p", f"model_namespaces:={json.dumps(namespaces)}",
@@ -339,12 +339,15 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
         param_cli = client_node.create_client(SetParameters, f"{ns}/surrogate_node/set_parameters")
         from tilt_interfaces.srv import EvaluateModel
 
-        model_clis = [client_node.create_client(EvaluateModel, f"{mns}/evaluate_model") for mns in namespaces]
+        model_clis = [(client_node.create_client(EvaluateModel, f"{mns}/evaluate_model"), _model_node_name(ns, mns))
+                      for mns in namespaces]
         deadline = time.monotonic() + SERVICE_WAIT_S
-        for cli in [run_cli, pred_cli, param_cli, *model_clis]:
+        for cli, node_name in [(run_cli, None), (pred_cli, None), (param_cli, None), *model_clis]:
             while not cli.wait_for_service(timeout_sec=0.5):
                 if procs is not None:
                     procs.check_alive()
+                    if node_name in procs.lost:  # one of several model nodes is gone: not waited for
+                        break
                 if time.monotonic() > deadline:
                     raise TimeoutError(f"service {cli.srv_name} did not appear within {SERVICE_WAIT_S:.0f} s")
         if namespace:  # discovery may have missed the other launch's nodes before ours started
@@ -384,7 +387,8 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
         report["launch"] = {"mode": mode, "namespace": ns, "model_nodes": namespaces, "ros_domain_id": env.get("ROS_DOMAIN_ID"),
                             "discovery_range": env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"),
                             "run_case_wall_s": run_wall, "total_wall_s": time.perf_counter() - t0,
-                            "surrogate_check": check}
+                            "surrogate_check": check,
+                            "lost_model_nodes": dict(procs.lost) if procs is not None else {}}
         return report
     finally:
         stopping.set()
@@ -395,6 +399,11 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
             codes = procs.stop()
             _log(f"stopped: {codes}", quiet)
         rclpy.shutdown(context=ctx)
+
+
+def _model_node_name(ns: str, mns: str) -> str:
+    """The process name of the model node in namespace ``mns`` of the launch ``ns``."""
+    return f"model_node{mns[len(ns):].replace('/', '_')}"
 
 
 def _cmd_launch(args) -> int:

@@ -128,8 +128,15 @@ class Processes:
         self.procs: list[tuple[str, subprocess.Popen, object]] = []
         self.log_dir = log_dir
         self.quiet = quiet
+        self.groups: dict[str, str] = {}  # node name -> group of interchangeable nodes
+        self.lost: dict[str, int] = {}  # nodes of a group that exited while others ran on
 
-    def start(self, name: str, cmd: list[str], env: dict):
+    def start(self, name: str, cmd: list[str], env: dict, group: str | None = None):
+        """Start node ``name``.  Nodes of one ``group`` (the model nodes of
+        ``--model-nodes K``) stand in for each other: :meth:`check_alive` lets one exit
+        while another of its group runs."""
+        if group is not None:
+            self.groups[name] = group
         self.log_dir.mkdir(parents=True, exist_ok=True)
         fh = open(self.log_dir / f"{name}.log", "w")
         log(f"starting {name}: {' '.join(cmd)}", self.quiet)
@@ -140,15 +147,23 @@ class Processes:
         return p
 
     def check_alive(self):
-        """Raise when a node has exited, a model node too (with --model-nodes K the model
-        client would wait out its timeouts and retries on the lost node for every batch:
-        measured, a run went from 2 s to more than 4 min; stopping at once is the clearer
-        answer). The log's path is absolute."""
+        """Raise when a node has exited, unless it belongs to a group (the model nodes of
+        ``--model-nodes K``) in which another node still runs: then it is logged once and
+        listed in :attr:`lost`, and the model client sends that node's share of each batch
+        to the others (``RosModelPlant`` fails over to a ready node). The log's path is
+        absolute."""
         for name, p, _ in self.procs:
-            if p.poll() is None:
+            if p.poll() is None or name in self.lost:
                 continue
             log_file = (self.log_dir / (name + ".log")).resolve()
-            raise RuntimeError(f"{name} exited early with status {p.returncode}; see {log_file}")
+            group = self.groups.get(name)
+            others = [n for n, q, _ in self.procs
+                      if n != name and group is not None and self.groups.get(n) == group and q.poll() is None]
+            if not others:
+                raise RuntimeError(f"{name} exited early with status {p.returncode}; see {log_file}")
+            self.lost[name] = p.returncode
+            log(f"{name} exited with status {p.returncode} (see {log_file}); the run goes on with "
+                f"{', '.join(others)}", self.quiet)
 
     def stop(self):
         for sig, wait in ((signal.SIGINT, 5.0), (signal.SIGTERM, 3.0), (signal.SIGKILL, 2.0)):

@@ -7,7 +7,8 @@ true values come from an in-process plant or from ROS.
 
 * Never hangs: every call waits at most ``timeout`` seconds; an unanswered call is retried
   (``retries`` more times, on the next model node when there are several); after that a
-  :class:`ModelServiceError` says which service did not answer.
+  :class:`ModelServiceError` says which service did not answer.  With several model
+  nodes, a part whose node's service is not ready goes to a ready one at once.
 * A refused request (``success=false``: bad input, unknown plant) is not retried: it
   raises :class:`~tilt_model.plant.PlantError` with the service's error text.
 * One batch can be spread over several model nodes (``namespaces``): the rows are split,
@@ -189,9 +190,11 @@ class RosModelPlant(Plant):
         return fut.result()
 
     def _pick_client(self, attempt: int, preferred: int) -> int:
-        """The preferred client on the first try, then the next ready one (failover)."""
+        """The preferred client on the first try if its service is ready, else (and on
+        every retry) the next ready one: a model node that has gone costs no timeout once
+        the graph shows it gone (failover)."""
         n = len(self.clients)
-        if attempt == 0 or n == 1:
+        if n == 1 or (attempt == 0 and self.clients[preferred].service_is_ready()):
             return preferred
         for k in range(1, n + 1):
             ci = (preferred + attempt + k - 1) % n
