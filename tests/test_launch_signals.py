@@ -42,6 +42,7 @@ def test_a_signal_to_the_launcher_stops_every_node(tmp_path, sig):
         assert codes["optimizer_node"] == 0, text
         assert set(codes) == {"model_node", "optimizer_node", "surrogate_node"}
         assert -signal.SIGKILL not in codes.values(), text
+        assert proc.wait(timeout=30) == 128 + sig and f"stopped by {sig.name}" in text  # as a shell reports it
     finally:
         for pid in _marked(marker):
             os.kill(pid, signal.SIGKILL)

@@ -286,9 +286,13 @@ def main(argv=None) -> int:
         return EXIT_USAGE
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        sys.stderr.write("tiltrotor: interrupted\n")
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C: 130; SIGTERM / SIGHUP of a launch: 143 / 129, as a shell says
+        import signal
+
+        signum = int(getattr(exc, "signum", signal.SIGINT))
+        sys.stderr.write("tiltrotor: interrupted\n" if signum == signal.SIGINT else
+                         f"tiltrotor: stopped by {signal.Signals(signum).name}\n")
+        return 128 + signum
     except BrokenPipeError:  # stdout closed by the reader (| head): as other tools, stop quietly
         import os
 

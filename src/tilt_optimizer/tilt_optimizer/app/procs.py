@@ -79,7 +79,12 @@ def die_with_parent() -> None:  # pragma: no cover - runs in the child between f
 
 
 class LaunchInterrupted(KeyboardInterrupt):
-    """SIGTERM or SIGHUP reached the launcher: stop cleanly, as for Ctrl-C."""
+    """SIGTERM or SIGHUP reached the launcher: stop cleanly, as for Ctrl-C (``signum``:
+    the signal, so the command exits 128 + signum as a shell reports it)."""
+
+    def __init__(self, message: str = "", signum: int = int(signal.SIGTERM)):
+        super().__init__(message)
+        self.signum = int(signum)
 
 
 def install_stop_signals():
@@ -89,7 +94,7 @@ def install_stop_signals():
         return {}
 
     def handler(signum, _frame):
-        raise LaunchInterrupted(f"launch stopped by {signal.Signals(signum).name}")
+        raise LaunchInterrupted(f"launch stopped by {signal.Signals(signum).name}", signum)
 
     old = {}
     for sig in (signal.SIGTERM, signal.SIGHUP):
