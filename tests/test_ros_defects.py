@@ -195,6 +195,28 @@ def test_a_late_failing_load_keeps_the_network_and_puts_the_parameter_back(surro
                                   nets["a"].predict(X_IN))
 
 
+def test_a_late_failing_load_on_a_node_with_no_network_puts_the_parameter_back_to_none(ctx, monkeypatch,
+                                                                                     tmp_path):
+    """Session 10: with no network served before, a late failing load left network_file
+    naming the broken file while nothing served; it goes back to "" (no network)."""
+    bad = tmp_path / "corrupt.json"
+    bad.write_text('{"format": "tilt-rbf-network", "version": 1, "inputs": [')
+    _slow_reads(monkeypatch, 1.0)
+    node = sn.SurrogateNode(context=ctx, namespace="/no_net")
+    spin = ros_env.SpinThread(node)
+    try:
+        assert node.network is None and node.get_parameter("network_file").value == ""
+        res, _ = _set(node, bad)
+        assert res is not None and res.successful  # accepted: the read outlived load_wait_s
+        end = time.monotonic() + 10.0
+        while (node.load_error == "" or node.get_parameter("network_file").value) and time.monotonic() < end:
+            time.sleep(0.05)
+        assert "truncated or not JSON" in node.load_error
+        assert node.get_parameter("network_file").value == "" and node.network is None
+    finally:
+        spin.close()
+
+
 def test_a_refused_change_keeps_a_late_load_and_a_refused_set_changes_nothing(surrogate, nets, monkeypatch):
     """Session 8, from outside: a refused network_file change (here a missing file) made
     while an accepted one is still being read used to drop that load silently (parameter b,

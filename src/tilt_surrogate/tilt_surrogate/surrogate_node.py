@@ -319,9 +319,7 @@ class SurrogateNode(Node):
         if self._install(net, path, error, gen=gen) == "":
             return
         with self._lock:  # what serves now (an earlier late load may have finished meanwhile)
-            previous = self.network_file
-        if not previous:
-            return
+            previous = self.network_file  # "" when none: the parameter goes back to no file
 
         def revert():
             timer.cancel()
