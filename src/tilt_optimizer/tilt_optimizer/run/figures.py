@@ -66,11 +66,14 @@ def _label(v) -> str:
     return f"{v.name} [{v.unit}]" if v.unit not in ("", "-") else v.name
 
 
-def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: dict | None) -> list[str]:
+def write_run_figures(run_dir, case, problem, scores: dict, report: dict, sim: dict | None,
+                      written: list | None = None) -> list[str]:
+    """Draw the run's figures into ``run_dir``; the names written so far are appended to
+    ``written`` as each file is saved (so a caller still knows them if a later one fails)."""
     plt = _plt()
     run_dir = Path(run_dir)
     plant = problem.plant
-    written = []
+    written = [] if written is None else written
     if problem.d < 2:
         return written
     ax0, ax1 = problem.grid_axes[0], problem.grid_axes[1]

@@ -506,10 +506,10 @@ def _run(settings, output, plant, recorder, run_dir, *, model, resumed, on_gener
 
             if problem.d < 2:
                 report["figure_note"] = "no figures for a plant of one input (the figures are maps over two)"
+            report["figures"] = []  # the files written, also when a later one fails
             try:
-                report["figures"] = figs.write_run_figures(run_dir, case, problem, scores, report, sim)
+                figs.write_run_figures(run_dir, case, problem, scores, report, sim, written=report["figures"])
             except Exception as exc:  # noqa: BLE001 - a figure never costs the run its report
-                report["figures"] = []
                 report["figure_error"] = f"{type(exc).__name__}: {exc}"
                 sys.stderr.write(f"warning: the figures could not be drawn ({report['figure_error']}); "
                                  f"the run's files and report are written\n")
