@@ -32,3 +32,29 @@ def test_a_figure_that_fails_leaves_the_figures_written_before_it_in_the_report(
     report = json.loads((out / "report.json").read_text())
     assert report["figures"] == ["field.png"] and "disk full (test)" in report["figure_error"]
     assert (out / "field.png").stat().st_size > 0 and not (out / "error_map.png").exists()
+
+
+def test_a_damaged_summary_section_is_reported(tmp_path, capsys):
+    """An MCAP file whose summary section (indexes, statistics) is damaged read as intact:
+    the footer's summary CRC is now checked; every message is still read."""
+    import struct
+    import warnings
+    from pathlib import Path
+
+    from tilt_msgs_py.record import read_run
+
+    src = Path(__file__).resolve().parent.parent / "bags" / "peaks20_seed1_g20.mcap"
+    data = bytearray(src.read_bytes())
+    _op, _len, summary_start, summary_offset_start, crc = struct.unpack("<BQQQI", data[-37:-8])
+    assert crc != 0 and 0 < summary_start < summary_offset_start
+    mid = (summary_start + summary_offset_start) // 2
+    data[mid:mid + 8] = bytes(b ^ 0xFF for b in data[mid:mid + 8])
+    bad = tmp_path / "bad_summary.mcap"
+    bad.write_bytes(bytes(data))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        good, damaged = read_run(src), read_run(bad)
+    assert good.damaged is None
+    assert damaged.damaged.startswith("the summary section") and len(damaged.log_times) == len(good.log_times)
+    code, _, err = _cli(capsys, "bag", "info", str(bad))
+    assert code == 1 and "damaged in the summary section" in err

@@ -258,6 +258,25 @@ def _warn(rec: RunRecord, text: str) -> None:
 _MAGIC = b"\x89MCAP0\r\n"
 
 
+def _check_summary_crc(rec: RunRecord, path: Path, size: int, footer) -> None:
+    """The footer's CRC of the summary section (the indexes and statistics other MCAP
+    tools seek with): a mismatch marks the record damaged there, though every message was
+    read from the data section. A CRC of 0 means none was written (MCAP spec)."""
+    import zlib
+
+    start, crc = int(footer.summary_start), int(footer.summary_crc)
+    if crc == 0 or start <= 0 or start >= size - 12:
+        return
+    with open(path, "rb") as fh:  # the CRC runs from the summary's start up to the footer's CRC field
+        fh.seek(start)
+        got = zlib.crc32(fh.read(size - 12 - start))
+    if got != crc:
+        rec.damaged = (f"the summary section (its CRC {got:#010x} is not the footer's {crc:#010x}; every "
+                       f"message was read from the intact data section, but MCAP tools that seek with the "
+                       f"summary's indexes may misread the file)")
+        _warn(rec, f"record damaged in {rec.damaged}")
+
+
 def read_run(path, *, keep_raw: bool = False) -> RunRecord:
     """Read a run record, tolerantly.
 
@@ -316,6 +335,7 @@ def read_run(path, *, keep_raw: bool = False) -> RunRecord:
                     _message(rec, r, schemas, channels, decoders, keep_raw)
                 elif isinstance(r, Footer):
                     rec.complete = rec.damaged is None
+                    _check_summary_crc(rec, path, size, r)
         except RecordError:
             raise
         except (EndOfFile, EOFError, struct.error) as exc:  # the file ends inside a record: cut short
