@@ -424,3 +424,84 @@ def test_native_writes_to_stdout_go_to_stderr_while_ros_work_runs():
     assert r.returncode == 0, r.stderr
     assert r.stdout == '{"ok": true}\n'
     assert "RTPS_TRANSPORT_SHM" in r.stderr and "a progress line" in r.stderr
+
+
+# ------------------------------------------------------------------ session 10, from outside
+def test_a_generation_number_past_the_runs_is_refused_at_once(peaks_runs, tmp_path, capsys):
+    """A record whose generation 3 reads 2**31 - 1 made --resume build a list of that
+    length (all the memory, then the OOM killer); it is refused naming the generation."""
+    def relabel(topic, msg, k):
+        if topic == "/optimizer_progress" and msg["generation"] == 3:
+            msg["generation"] = 2**31 - 1
+        return msg
+
+    bad = _craft(peaks_runs[0] / "run.mcap", tmp_path / "huge" / "run.mcap", _cut_after_state(3, relabel))
+    line = _resume_error(capsys, bad)
+    assert "generation 2147483647, outside the run's 1..5" in line, line
+
+
+def test_a_damaged_run_record_is_never_passed_over_for_an_older_one(peaks_runs, tmp_path, capsys):
+    """A damaged run.mcap beside an older run.interrupted.mcap was resumed from the older
+    one without a word (15 generations lost in the tester's case); it is refused."""
+    folder = tmp_path / "fb"
+    _craft(peaks_runs[0] / "run.mcap", folder / "run.interrupted.mcap", _cut_after_state(2))
+    good = _craft(peaks_runs[0] / "run.mcap", folder / "run.mcap", _cut_after_state(4))
+    data = bytearray(good.read_bytes())
+    data[len(data) // 2:len(data) // 2 + 8] = b"\xff" * 8
+    good.write_bytes(bytes(data))
+    line = _resume_error(capsys, good)
+    assert "damaged" in line and str(good) in line, line
+    assert (folder / "run.interrupted.mcap").exists()  # nothing renamed
+
+
+def test_a_stub_run_record_falls_back_and_says_so_and_an_empty_one_points_to_force(peaks_runs, tmp_path,
+                                                                                   capsys):
+    folder = tmp_path / "stub"
+    _craft(peaks_runs[0] / "run.mcap", folder / "run.interrupted.mcap", _cut_after_state(3))
+    (folder / "run.mcap").write_bytes(b"")  # a resume killed in its first second
+    code, out, err = _cli(capsys, "optimize", "peaks20", "--resume", str(folder), "--quiet", "--no-figures",
+                          "--json")
+    assert code == 0, err
+    assert "is empty (0 bytes)" in err and "resuming from" in err and "run.interrupted.mcap instead" in err
+    assert json.loads(out)["resumed_from_generation"] == 3
+    alone = tmp_path / "alone"
+    alone.mkdir()
+    (alone / "run.mcap").write_bytes(b"")
+    line = _resume_error(capsys, alone / "run.mcap")
+    assert "is empty (0 bytes)" in line and "--force" in line, line
+
+
+def test_a_folder_with_an_empty_run_record_points_to_force_not_resume(tmp_path, capsys):
+    """A run killed in its first second leaves an empty run.mcap: the refusal sent the user
+    to --resume, which then said the record is empty; it names --force only."""
+    folder = tmp_path / "k3"
+    folder.mkdir()
+    (folder / "run.mcap").write_bytes(b"")
+    code, _, err = _cli(capsys, "optimize", "peaks20", "--out", str(folder), "--quiet")
+    assert code == 2 and "--force" in err and "--resume" not in err, err
+
+
+def test_a_user_plant_changed_since_the_run_is_not_resumed(tmp_path, monkeypatch, capsys):
+    """From outside (session 10): a module:function plant edited between the run and its
+    --resume continued the swarm on the new values (the record then mixed two plants); the
+    resume now re-evaluates the recorded validation grid and refuses when it differs."""
+    (tmp_path / "s10plants.py").write_text(
+        "import numpy as np\n\ndef good(X):\n    return np.sin(3 * X[:, 0]) + X[:, 1] ** 2\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    args = ["--bounds", "0,1;-2,2", "--samples", "8", "--generations", "6", "--particles", "4",
+            "--random-draws", "2", "--quiet", "--no-figures"]
+    full = tmp_path / "full"
+    assert _cli(capsys, "optimize", "s10plants:good", *args, "--out", str(full))[0] == 0
+    cut = _craft(full / "run.mcap", tmp_path / "cut" / "run.mcap", _cut_after_state(3))
+    import s10plants
+
+    same = s10plants.good
+    monkeypatch.setattr(s10plants, "good", lambda X: same(X) + 0.01)  # the user's edit
+    code, _, err = _cli(capsys, "optimize", "s10plants:good", "--resume", str(cut.parent), "--quiet",
+                        "--no-figures")
+    assert code == 2 and "the plant gives other values than the recorded ones" in err, err
+    monkeypatch.setattr(s10plants, "good", same)  # the unchanged plant resumes
+    code, out, err = _cli(capsys, "optimize", "s10plants:good", "--resume", str(cut.parent), "--quiet",
+                          "--no-figures", "--json")
+    assert code == 0, err
+    assert json.loads(out)["optimized"]["mse"] == json.loads((full / "report.json").read_text())["optimized"]["mse"]

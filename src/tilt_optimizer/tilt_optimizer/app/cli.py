@@ -45,9 +45,13 @@ def cmd_optimize(args) -> int:
             raise ValueError(f"--resume continues the recorded run with its own settings; drop {', '.join(given)}")
         from tilt_optimizer.run.resume import load_resume
 
-        total = load_resume(args.resume).config.get("generations")
+        resumed = load_resume(args.resume)
+        total = resumed.config.get("generations")
+        if resumed.passed_over:  # said even with --quiet: the record resumed from is not run.mcap
+            sys.stderr.write(f"tiltrotor optimize: {resumed.passed_over}; resuming from {resumed.path} instead\n")
         if not args.quiet:
-            sys.stderr.write(f"tiltrotor optimize resuming {args.resume}\n")
+            sys.stderr.write(f"tiltrotor optimize resuming {args.resume} from {resumed.path.name} "
+                             f"(generation {resumed.state.generation} of {total})\n")
         result = resume_run(args.resume, args.case, figures=not args.no_figures, record=not args.no_record,
                             progress=None if args.quiet or not total else progress_printer(int(total)),
                             workers=args.workers)

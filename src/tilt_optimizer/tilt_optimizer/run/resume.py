@@ -36,20 +36,39 @@ class Resumed:
     config_log_time: int | None
     raw_messages: list  # (topic, type, log_time, data) up to the last complete generation
     record: RunRecord | None = None
+    passed_over: str | None = None  # why run.mcap was not the record resumed from (a stub), if it was not
+
+
+class _NothingToResume(RecordError):
+    """The record holds no complete generation: empty, cut inside its header or before
+    any channel, or stopped before its first generation (a stub)."""
 
 
 def _resumable(path: Path):
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RecordWarning)
-        rec = read_run(path, keep_raw=True)
+    try:
+        size = path.stat().st_size
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RecordWarning)
+            rec = read_run(path, keep_raw=True)
+    except RecordError as exc:
+        text = str(exc)
+        if size == 0 or "inside the MCAP header" in text or "readable before the cut" in text:
+            raise _NothingToResume(f"cannot resume from {path}: {text}; the run stopped before its first "
+                                   f"generation was recorded, so start it again (--force replaces it)") from None
+        raise
     if rec.damaged is not None:
         raise RecordError(f"cannot resume from {path}: the record is damaged in {rec.damaged}")
     if rec.config is None:
         raise RecordError(f"cannot resume from {path}: it has no readable /run_config")
     done = [g for g, s in rec.states.items() if s.get("complete")]
     if not done:
-        raise RecordError(f"cannot resume from {path}: no complete generation recorded (state and progress); "
-                          f"start the run again")
+        raise _NothingToResume(f"cannot resume from {path}: no complete generation recorded (state and "
+                               f"progress); start the run again (--force replaces it)")
+    gens = rec.config.get("generations") if isinstance(rec.config, dict) else None
+    if isinstance(gens, int) and not all(isinstance(g, int) and 1 <= g <= gens for g in done):
+        bad = max(done) if all(isinstance(g, int) for g in done) else "?"
+        raise RecordError(f"cannot resume from {path}: it records generation {bad}, outside the run's "
+                          f"1..{gens} of its /run_config (the record is damaged or not this suite's)")
     return rec, done
 
 
@@ -114,19 +133,24 @@ def load_resume(run_dir) -> Resumed:
     # A resume that was itself killed before its first generation leaves a stub run.mcap
     # beside the record it came from (run.interrupted*.mcap): fall back to the newest of
     # those that holds a complete generation, so no recorded progress is ever out of reach.
+    # A damaged or foreign run.mcap is never passed over for an older record: only one that
+    # holds nothing to resume (a stub) is.
     candidates = [path] + sorted(path.parent.glob(path.stem + ".interrupted*.mcap"),
                                  key=lambda p: p.stat().st_mtime, reverse=True)
     first_error = None
-    for cand in candidates:
+    for i, cand in enumerate(candidates):
         try:
             rec, done = _resumable(cand)
         except RecordError as exc:
+            if i == 0 and not isinstance(exc, _NothingToResume):
+                raise
             first_error = first_error or exc
             continue
         path = cand
         break
     else:
         raise first_error
+    passed_over = str(first_error) if path != candidates[0] else None
     if isinstance(rec.config, dict) and rec.config.get("method") == "de":
         raise RecordError(f"cannot resume from {path}: a run with --method de (scipy's differential_evolution) "
                           f"cannot continue from a recorded generation; start it again")
@@ -147,6 +171,7 @@ def load_resume(run_dir) -> Resumed:
         config_log_time=rec.config_log_time,
         raw_messages=raw,
         record=rec,
+        passed_over=passed_over,
     )
 
 
@@ -171,9 +196,34 @@ def resume_run(run_dir, case: str | None, *, model=None, progress=None, figures:
         raise RecordError(f"cannot resume from {run_dir}: run-record version {version!r} is not one this suite "
                           f"resumes (1..{RECORD_VERSION})")
     settings = RunSettings.from_dict(resumed.config, named=case)
+    _check_same_plant(resumed, settings, model)
     _warn_other_pycma(resumed.config, settings.polish)
     out = RunOutput(folder=folder, force=True, record=record, figures=figures, workers=workers)
     return run_case(settings, out, model=model, progress=progress, resumed=resumed)
+
+
+def _check_same_plant(resumed: Resumed, settings: RunSettings, model) -> None:
+    """The plant must give the record's first model batch (the run's validation grid) again:
+    a ``module:function`` plant edited since the run (or another model) would otherwise
+    continue the swarm on other values and mix two plants in one record. Refused naming
+    how many values differ and by how much."""
+    batches = resumed.record.batches if resumed.record is not None else []
+    if not batches or not len(batches[0]["inputs"]):
+        return
+    plant = model if model is not None else settings.case.plant()
+    X, truth = np.asarray(batches[0]["inputs"], dtype=float), np.asarray(batches[0]["outputs"], dtype=float)
+    if X.shape[1] != plant.input_dim or truth.shape[1] != plant.output_dim:
+        raise RecordError(f"cannot resume from {resumed.path}: its model batches have {X.shape[1]} inputs and "
+                          f"{truth.shape[1]} outputs, the plant {plant.input_dim} and {plant.output_dim}")
+    now = plant.evaluate_batch(X, check_bounds=False).outputs
+    same = np.isclose(now, truth, rtol=1e-9, atol=1e-12) | (np.isnan(now) & np.isnan(truth))
+    if not same.all():
+        diff = np.abs(now - truth)
+        worst = float(np.nanmax(diff)) if np.isfinite(diff).any() else float("nan")
+        raise RecordError(f"cannot resume from {resumed.path}: the plant gives other values than the recorded "
+                          f"ones on the run's first model batch ({int((~same).sum())} of {same.size} differ, "
+                          f"by up to {worst:.3g}): it changed since the run, and resuming would mix two "
+                          f"plants in one record; start the run again (--force replaces it)")
 
 
 def _warn_other_pycma(config: dict, polish: int) -> None:

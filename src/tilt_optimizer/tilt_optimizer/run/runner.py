@@ -53,7 +53,6 @@ def make_problem(case: Case, plant: Plant, n_samples: int, width: str) -> tuple[
                                    output_weights=case.output_weights, **kw)
 
 
-
 def blas_threads(n: int = 1):
     """A context that runs the BLAS (OpenBLAS, MKL) on ``n`` threads: the run's linear
     algebra is many small batched products and solves, which threads only slow down (on a
@@ -63,8 +62,6 @@ def blas_threads(n: int = 1):
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # optional: the run is the same, only slower on a loaded machine
-        import contextlib
-
         return contextlib.nullcontext()
     return threadpool_limits(limits=n, user_api="blas")
 
@@ -83,8 +80,9 @@ def prepare_run_dir(out_dir, *, force: bool = False, command: str = "tiltrotor o
         if not path.is_dir():
             raise RunFolderError(f"{path} exists and is not a folder")
         if any(path.iterdir()) and not force:
+            rec = path / "run.mcap"  # an empty one (a run stopped in its first second) has nothing to resume
             hint = (f"; it holds a run record: continue or finish that run with {command} --resume {path}, "
-                    if resumable and (path / "run.mcap").exists() else "; ")
+                    if resumable and rec.exists() and rec.stat().st_size > 0 else "; ")
             raise RunFolderError(f"{what} {path} already holds files{hint}give another folder, or overwrite "
                                  f"them with {command} --force")
     path.mkdir(parents=True, exist_ok=True)
