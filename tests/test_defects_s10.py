@@ -2,6 +2,8 @@
 on the earlier code."""
 import json
 
+import pytest
+
 SMALL = ["--generations", "3", "--particles", "4", "--random-draws", "3", "--quiet"]
 
 
@@ -58,3 +60,20 @@ def test_a_damaged_summary_section_is_reported(tmp_path, capsys):
     assert damaged.damaged.startswith("the summary section") and len(damaged.log_times) == len(good.log_times)
     code, _, err = _cli(capsys, "bag", "info", str(bad))
     assert code == 1 and "damaged in the summary section" in err
+
+
+def test_the_parameter_study_reports_the_cases_weighted_mse(tmp_path, capsys):
+    """From outside (session 10): the study built its problem without the case's output
+    weights, so for xv15-short-period it reported 967 where tiltrotor optimize reports 0.147."""
+    code, out, err = _cli(capsys, "study", "--case", "xv15-short-period", "--samples-list", "17",
+                          "--particles-list", "4", "--generations", "1", "--repeats", "1", "--json", "--quiet",
+                          "--out", str(tmp_path / "study"))
+    assert code == 0, err
+    study = json.loads(out)
+    code, out, err = _cli(capsys, "optimize", "xv15-short-period", "--seed", "0", "--generations", "1",
+                          "--particles", "20", "--width", "rule", "--polish", "0", "--random-draws", "2",
+                          "--json", "--quiet", "--no-figures", "--out", str(tmp_path / "run"))
+    assert code == 0, err
+    assert study["width"] == "rule" and study["fixed_particles"] == 20
+    # the same seed stream and problem (to 1e-12: the two code paths may round the last digit apart)
+    assert study["samples"][0]["final_mean"] == pytest.approx(json.loads(out)["optimized"]["mse"], rel=1e-12)

@@ -245,7 +245,8 @@ def build_parser() -> argparse.ArgumentParser:
                                      "(--methods, CASE...)",
                        description="Without CASE or --methods: repeat DPSORK runs on a case while varying N "
                                    "(particles fixed at 20) and the particle number (N fixed at 40), as the "
-                                   "paper's section 3.2.2; writes study.json and study_samples.png / "
+                                   "paper's section 3.2.2 (the rule's widths, no polish; the case's output "
+                                   "weights and validation set); writes study.json and study_samples.png / "
                                    "study_particles.png. With CASE... or --methods: run each case with each "
                                    "optimizer for --seeds seeds (the case's settings, no baselines) and print "
                                    "per method the median MSE over the seeds, its spread (quartiles, min..max), "

@@ -17,17 +17,17 @@ from tilt_msgs_py.jsonutil import dumps
 
 from tilt_optimizer.experiments.cases import get_case
 from tilt_optimizer.core.dpsork import dpsork
-from tilt_optimizer.core.pattern import NetworkSettings, PatternProblem
-from .runner import DEFAULT_STEP, prepare_run_dir
+from .runner import DEFAULT_STEP, make_problem, prepare_run_dir
 from .settings import RunSettings
 
 __all__ = ["run_study"]
 
 
 def _runs(case, n_samples, n_particles, repeats, generations, seed, step, quiet, label):
+    # the paper's study: the rule's widths (no width selection, no polish), with the case's
+    # output weights and validation set, so its MSE is the one tiltrotor optimize reports
     plant = case.plant()
-    net = NetworkSettings.rule(n_samples, plant.input_dim, spread=case.spread, max_neurons=case.max_neurons)
-    problem = PatternProblem(plant, n_samples, case.grid_shape, network=net)
+    net, problem = make_problem(case, plant, n_samples, "rule")
     curves = []
     t0 = time.perf_counter()
     for r in range(repeats):
@@ -83,7 +83,8 @@ def run_study(*, case="peaks20", samples=(10, 20, 40, 80), particles=(5, 10, 20,
                     baselines=False).check(len(c.grid_shape))
     run_dir = prepare_run_dir(out_dir or Path("runs") / f"study_{c.name}_{time.strftime('%Y%m%d-%H%M%S')}",
                               force=force, command="tiltrotor study", what="study folder", resumable=False)
-    result = {"case": c.name, "generations": generations, "seed": seed, "rk4_step": step,
+    result = {"case": c.name, "width": "rule", "polish": 0, "generations": generations, "seed": seed,
+              "rk4_step": step,
               "fixed_particles": fixed_particles, "fixed_samples": fixed_samples, "samples": [], "particles": []}
     for n in samples:
         row = _runs(c, n, fixed_particles, repeats, generations, seed, step, quiet, f"N = {n}")
