@@ -5,9 +5,13 @@
 Each bag is the run.mcap of exactly this command (one run folder per bag, in a temporary
 folder; only run.mcap is kept):
 
-    tiltrotor optimize peaks20   --seed 1 --generations 20 --particles 10 --no-figures --quiet
-    tiltrotor optimize vanderpol --seed 1 --generations 20 --particles 10 --random-draws 10 --no-figures --quiet
+    tiltrotor optimize peaks20   --seed 1 --generations 20 --particles 10 --width rule --polish 0 --no-figures --quiet
+    tiltrotor optimize vanderpol --seed 1 --generations 20 --particles 10 --random-draws 10 --width rule \
+                                 --polish 0 --no-figures --quiet
 
+(``--width rule --polish 0``: the settings the bags were made with, the defaults before
+the learned widths of issue 10 and the polish of session 9; given explicitly, so the
+script still makes the same bags under today's defaults.)
 (10 particles instead of Table 1's 20 keep each file under 1 MB: a record holds every
 generation's swarm state and model batch.) tests/test_bag_cli.py replays them: a change of
 the model or the network code that alters the recorded numbers fails there. After an
@@ -24,9 +28,10 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 BAGS = {
-    "peaks20_seed1_g20.mcap": ["peaks20", "--seed", "1", "--generations", "20", "--particles", "10"],
+    "peaks20_seed1_g20.mcap": ["peaks20", "--seed", "1", "--generations", "20", "--particles", "10",
+                               "--width", "rule", "--polish", "0"],
     "vanderpol_seed1_g20.mcap": ["vanderpol", "--seed", "1", "--generations", "20", "--particles", "10",
-                                 "--random-draws", "10"],
+                                 "--random-draws", "10", "--width", "rule", "--polish", "0"],
 }
 LIMIT = 1_000_000
 
