@@ -77,3 +77,17 @@ def test_the_parameter_study_reports_the_cases_weighted_mse(tmp_path, capsys):
     assert study["width"] == "rule" and study["fixed_particles"] == 20
     # the same seed stream and problem (to 1e-12: the two code paths may round the last digit apart)
     assert study["samples"][0]["final_mean"] == pytest.approx(json.loads(out)["optimized"]["mse"], rel=1e-12)
+
+
+def test_a_figure_name_matplotlib_cannot_write_is_refused_before_the_work(tmp_path, capsys):
+    """From outside (session 10): validate computed the whole table, then failed on
+    --png v.txt (the table lost); field wrote its CSV first. Refused up front now."""
+    from tilt_model import cli as model_cli
+
+    assert model_cli.main(["validate", "--png", str(tmp_path / "v.txt")]) == 2
+    assert "'.txt' is not an image format matplotlib writes" in capsys.readouterr().err
+    csv = tmp_path / "g.csv"
+    assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", str(csv), "--png", str(tmp_path / "g")]) == 2
+    assert "no extension names an image format" in capsys.readouterr().err and not csv.exists()
+    code, _, err = _cli(capsys, "bag", "compare", "bags/none.mcap", "bags/none.mcap", "--png", str(tmp_path / "c.csv"))
+    assert code == 2 and "'.csv' is not an image format" in err

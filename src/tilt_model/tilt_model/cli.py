@@ -48,13 +48,30 @@ def _workers_arg(text: str) -> int:
 
 
 def _check_writable(option: str, path: str) -> None:
-    """An output file's folder must exist (checked before any work, not after)."""
+    """An output file's folder must exist (checked before any work, not after); a figure's
+    name must end in a format matplotlib writes."""
     import os
     d = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(d):
         raise CliError(f"cannot write {option} {path}: folder {d} does not exist")
     if os.path.isdir(path):
         raise CliError(f"cannot write {option} {path}: it is a folder")
+    if option == "--png":
+        check_figure_name(option, path)
+
+
+def check_figure_name(option: str, path: str) -> None:
+    """``path`` must end in an image format matplotlib writes (``.png``, ``.pdf``, ``.svg``,
+    ...), so a figure is never refused after the work that precedes it."""
+    import os
+
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    ext = os.path.splitext(str(path))[1].lower().lstrip(".")
+    formats = FigureCanvasBase.get_supported_filetypes()
+    if ext not in formats:
+        raise CliError(f"cannot write {option} {path}: " + (f"'.{ext}' is not" if ext else "no extension names")
+                       + f" an image format matplotlib writes (use .png; also {', '.join(sorted(formats))})")
 
 
 def _check_trim_args(nac, V, elevator_gearing=None):

@@ -264,6 +264,13 @@ def _plot_compare(png: Path, ra, rb, out, ea, eb) -> None:
 
 
 def cmd_compare(args) -> int:
+    if args.png:
+        from tilt_model.cli import CliError, check_figure_name
+
+        try:
+            check_figure_name("--png", args.png)
+        except CliError as exc:  # a usage error, in the bag tools' one-line form
+            raise ValueError(str(exc)) from None
     out = compare(args.a, args.b, png=args.png)
     if args.json:
         print(dumps(out))
