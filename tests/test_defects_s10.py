@@ -91,3 +91,15 @@ def test_a_figure_name_matplotlib_cannot_write_is_refused_before_the_work(tmp_pa
     assert "no extension names an image format" in capsys.readouterr().err and not csv.exists()
     code, _, err = _cli(capsys, "bag", "compare", "bags/none.mcap", "bags/none.mcap", "--png", str(tmp_path / "c.csv"))
     assert code == 2 and "'.csv' is not an image format" in err
+
+
+def test_bag_info_does_not_invent_optimizer_settings_for_a_simulation_record():
+    """From outside (session 10): bag info of a `tiltrotor simulate` record printed
+    method dpsork / width rule / polish 0 (the defaults of old optimizer records), which
+    that simulation never had."""
+    from tilt_optimizer.app.bag_cli import _config_view
+
+    sim = _config_view({"case": {"name": "xv15-short-period"}, "seed": 1, "simulation": "short-period"})
+    assert sim["simulation"] == "short-period" and sim["method"] is sim["width"] is sim["polish"] is None
+    old = _config_view({"case": {"name": "peaks20"}, "seed": 1, "particles": 20})  # an optimizer record, v1
+    assert (old["method"], old["width"], old["polish"]) == ("dpsork", "rule", 0) and "simulation" not in old

@@ -94,17 +94,21 @@ def _config_view(cfg: dict | None) -> dict:
     if not cfg:
         return {}
     net = cfg.get("network") or {}
+    # an optimizer record from before method/width/polish were recorded ran DPSORK with the
+    # rule and no polish; a simulation record (tiltrotor simulate) has no such settings
+    sim = cfg.get("simulation")
     return {
         "case": _case_name(cfg),
+        **({"simulation": sim} if sim is not None else {}),
         "seed": cfg.get("seed"),
         "samples": cfg.get("samples"),
         "particles": cfg.get("particles"),
         "generations": cfg.get("generations"),
         "rk4_step": cfg.get("rk4_step"),
         "random_draws": cfg.get("random_draws"),
-        "method": cfg.get("method", "dpsork"),  # records from before method/width ran DPSORK, the rule
-        "width": cfg.get("width", "rule"),
-        "polish": cfg.get("polish", 0),
+        "method": cfg.get("method", None if sim is not None else "dpsork"),
+        "width": cfg.get("width", None if sim is not None else "rule"),
+        "polish": cfg.get("polish", None if sim is not None else 0),
         "spread": net.get("spread"),  # the rule's N^(-1/d) (the chosen widths are the network's)
         "max_neurons": net.get("max_neurons"),
         "validation_grid_points": cfg.get("validation_grid_points"),
