@@ -271,6 +271,9 @@ def cmd_compare(args) -> int:
     if args.png:
         from tilt_model.cli import CliError, check_figure_name
 
+        inputs = {_path(p).resolve() for p in (args.a, args.b) if Path(p).exists()}
+        if Path(args.png).resolve() in inputs:
+            raise ValueError(f"--png {args.png} is one of the inputs; not writing over it")
         try:
             check_figure_name("--png", args.png)
         except CliError as exc:  # a usage error, in the bag tools' one-line form
