@@ -204,7 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--random-draws", type=positive("--random-draws"), help="random patterns in the baseline (default 30)")
     p.add_argument("--bounds", help="for module:function plants: 'lo,hi;lo,hi;...' per input")
     p.add_argument("--grid", type=positive("--grid"), help="for module:function plants: validation grid points per input (a grid of more than "
-                        "4,096 points is replaced by a fixed 4,096-point Sobol set; the report's validation says which)")
+                        "4,096 points, up to 50,000, is replaced by a fixed 4,096-point Sobol set; the report's validation says "
+                        "which; a larger grid is refused)")
     p.add_argument("--out", help="run folder (default runs/<case>_seed<S>_<time>)")
     p.add_argument("--force", action="store_true",
                    help="replace the run in a folder that already holds files: the suite's files of the earlier "
