@@ -103,3 +103,27 @@ def test_bag_info_does_not_invent_optimizer_settings_for_a_simulation_record():
     assert sim["simulation"] == "short-period" and sim["method"] is sim["width"] is sim["polish"] is None
     old = _config_view({"case": {"name": "peaks20"}, "seed": 1, "particles": 20})  # an optimizer record, v1
     assert (old["method"], old["width"], old["polish"]) == ("dpsork", "rule", 0) and "simulation" not in old
+
+
+def test_bag_replay_refuses_a_recorded_truth_that_is_not_finite(tmp_path, capsys):
+    """From outside (session 10): replay printed MSE nan and exited 0 for a record whose
+    validation truth holds NaN."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_cli_defects import _craft
+
+    src = Path(__file__).resolve().parent.parent / "bags" / "peaks20_seed1_g20.mcap"
+
+    def nan_truth(topic, msg):
+        if topic == "/validation_grid":
+            out = list(msg["outputs"])
+            out[5] = float("nan")
+            msg["outputs"] = out
+        return msg
+
+    bad = _craft(src, tmp_path / "nan.mcap", nan_truth)
+    code, _, err = _cli(capsys, "bag", "replay", str(bad))
+    assert code == 2 and "validation truth holds 1 non-finite value(s)" in err, err
+    assert _cli(capsys, "bag", "replay", str(src))[0] == 0

@@ -347,6 +347,12 @@ def _replay(rec, path, net, network, predict) -> dict:
     v = rec.validation or {}
     if "grid" in v:
         _check_names(net, v.get("input_names"), v.get("output_names"))
+        for what in ("grid", "truth"):  # a run's grid and its truth are finite (the run's MSE is)
+            bad = int(np.size(v[what]) - np.count_nonzero(np.isfinite(v[what])))
+            if bad:
+                raise ValueError(f"{_path(path)}: the recorded validation {'grid' if what == 'grid' else 'truth'} "
+                                 f"holds {bad} non-finite value(s) (NaN or inf); the record is damaged or was "
+                                 f"not written by this suite")
         pred = (predict or net.predict)(v["grid"])
         # summed over outputs with the run's output weights, as the recorded MSE is (the
         # short-period case weights each output by 1 / its variance)
