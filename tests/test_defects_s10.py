@@ -127,3 +127,10 @@ def test_bag_replay_refuses_a_recorded_truth_that_is_not_finite(tmp_path, capsys
     code, _, err = _cli(capsys, "bag", "replay", str(bad))
     assert code == 2 and "validation truth holds 1 non-finite value(s)" in err, err
     assert _cli(capsys, "bag", "replay", str(src))[0] == 0
+
+
+def test_a_method_study_refuses_a_case_named_twice(capsys):
+    """From outside (session 10): `study --methods dpsork,pso --seeds 2 peaks20 peaks20` ran
+    the case once while its progress counted to 8 and stopped at [4/8]."""
+    code, _, err = _cli(capsys, "study", "--methods", "dpsork,pso", "--seeds", "2", "peaks20", "peaks20")
+    assert code == 2 and "named more than once: peaks20" in err, err

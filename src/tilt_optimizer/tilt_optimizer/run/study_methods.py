@@ -62,6 +62,9 @@ def run_method_study(cases, *, methods=METHODS, seeds: int = 10, seed: int = 0, 
         raise SettingsError("--seeds must be at least 1")
     if not cases:
         raise SettingsError("name at least one case to study")
+    twice = sorted({c for c in cases if list(cases).count(c) > 1})
+    if twice:  # as --methods: a case named twice would run once and leave the progress count short
+        raise SettingsError(f"name each case once; named more than once: {', '.join(twice)}")
     # every setting checked before the first run
     plan = {c: {m: [RunSettings.resolve(c, seed=seed + r, method=m, width=width, generations=generations,
                                         particles=particles, baselines=False) for r in range(seeds)]
