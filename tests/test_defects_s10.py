@@ -134,3 +134,24 @@ def test_a_method_study_refuses_a_case_named_twice(capsys):
     the case once while its progress counted to 8 and stopped at [4/8]."""
     code, _, err = _cli(capsys, "study", "--methods", "dpsork,pso", "--seeds", "2", "peaks20", "peaks20")
     assert code == 2 and "named more than once: peaks20" in err, err
+
+
+def test_a_function_plant_of_several_outputs_runs_and_study_takes_bounds(tmp_path, monkeypatch, capsys):
+    """From outside (session 10): a module:function returning Y[N, 2] was refused ("expected
+    (961, 1)") though the suite's own wording accepts Y[N, k]; and `study` told the user to
+    give --bounds, which it did not have."""
+    (tmp_path / "s10multi.py").write_text(
+        "import numpy as np\n\ndef two(X):\n    return np.stack([X[:, 0] ** 2, np.sin(X[:, 1])], axis=1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    small = ["--bounds", "0,1;-2,2", "--generations", "3", "--quiet"]
+    code, out, err = _cli(capsys, "optimize", "s10multi:two", *small, "--samples", "10", "--particles", "4",
+                          "--random-draws", "2", "--no-figures", "--json", "--out", str(tmp_path / "run"))
+    assert code == 0, err
+    net = json.loads((tmp_path / "run" / "network.json").read_text())
+    assert [o["name"] for o in net["outputs"]] == ["y0", "y1"]
+    code, out, err = _cli(capsys, "study", "--methods", "dpsork,pso", "--seeds", "2", "s10multi:two", *small,
+                          "--json")
+    assert code == 0, err
+    assert [r["method"] for r in json.loads(out)["cases"][0]["rows"]] == ["dpsork", "pso"]
+    code, _, err = _cli(capsys, "study", "--methods", "dpsork", "--seeds", "1", "peaks20", "--bounds", "0,1")
+    assert code == 2 and "no case here is one" in err

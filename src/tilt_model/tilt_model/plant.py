@@ -331,11 +331,28 @@ class FunctionPlant(Plant):
         return y
 
 
+def _probe_outputs(function, bounds, spec: str) -> list[str]:
+    """The outputs of a plain function plant: ``["y"]`` for Y[N] or Y[N, 1], ``["y0", ...,
+    "y{k-1}"]`` for Y[N, k], learned from one call at the centre of the box (the call is
+    not otherwise used; an error there is reported as any call's)."""
+    b = np.asarray(bounds, dtype=float)
+    if b.ndim != 2 or b.shape[1] != 2:
+        return ["y"]  # FunctionPlant names the problem with the bounds
+    probe = FunctionPlant(function, bounds, name=spec.split(":", 1)[1])
+    try:
+        k = probe._evaluate(b.mean(axis=1)[None, :]).shape[1]
+    except SystemExit as exc:  # as evaluate_batch: a user's plant must not end the program
+        raise PlantError(f"plant {probe.name!r} called sys.exit({exc.code!r}) while evaluating 1 point(s)") from None
+    return ["y"] if k == 1 else [f"y{i}" for i in range(k)]
+
+
 def load_plant_spec(spec: str, bounds: Sequence[Sequence[float]] | None = None) -> Plant:
     """Load a user's plant from ``"module:attribute"``.
 
     The attribute may be a :class:`Plant` instance, a zero-argument factory returning
-    one, or a vectorized callable (then ``bounds`` is required).
+    one, or a vectorized callable (then ``bounds`` is required) returning Y[N] (one output,
+    ``y``) or Y[N, k] (outputs ``y0 .. y{k-1}``: k is learned from one call at the centre
+    of the box).
     """
     if ":" not in spec:
         raise PlantError(f"plant spec {spec!r} must look like 'module:function'")
@@ -380,5 +397,5 @@ def load_plant_spec(spec: str, bounds: Sequence[Sequence[float]] | None = None) 
             if isinstance(made, Plant):
                 return made
             raise PlantError(f"plant {spec!r} is a plain function: give its bounds (--bounds)")
-        return FunctionPlant(obj, bounds, name=attr)
+        return FunctionPlant(obj, bounds, name=attr, outputs=_probe_outputs(obj, bounds, spec))
     raise PlantError(f"{spec!r} is neither a Plant nor a callable")

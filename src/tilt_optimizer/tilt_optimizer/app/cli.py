@@ -116,7 +116,7 @@ def _cmd_method_study(args) -> int:
 
         folder = prepare_run_dir(Path(args.out), force=args.force, command="tiltrotor study", what="output folder", resumable=False)
     result = run_method_study(cases, methods=methods, seeds=args.seeds, seed=args.seed, width=args.width,
-                              generations=args.generations, quiet=args.quiet)
+                              generations=args.generations, quiet=args.quiet, bounds=args.bounds, grid=args.grid)
     if folder is not None:
         from tilt_optimizer.run.runner import write_atomic
 
@@ -259,6 +259,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seeds", type=positive("--seeds"), default=10,
                    help="seeds per case and method in the comparison (default 10; seed, seed + 1, ...)")
     p.add_argument("--width", choices=WIDTH_METHODS, help="width method of the comparison (default: each case's)")
+    p.add_argument("--bounds", help="for module:function plants in the comparison: 'lo,hi;lo,hi;...' per input")
+    p.add_argument("--grid", type=positive("--grid"),
+                   help="for module:function plants in the comparison: validation grid points per input")
     p.add_argument("--case", default="peaks20", help="case of the parameter study (default peaks20, as the paper)")
     p.add_argument("--samples-list", type=int_list("--samples-list"), default=[10, 20, 40, 80],
                    help="comma-separated N values (paper: 10..140; default 10,20,40,80)")

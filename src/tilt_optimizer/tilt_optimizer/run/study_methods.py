@@ -48,10 +48,11 @@ def summarize_methods(runs: dict, reference: str = "dpsork") -> list[dict]:
 
 def run_method_study(cases, *, methods=METHODS, seeds: int = 10, seed: int = 0, width: str | None = None,
                      generations: int | None = None, particles: int | None = None, quiet: bool = False,
-                     stream=None) -> dict:
+                     stream=None, bounds=None, grid=None) -> dict:
     """Run every case with every method for ``seeds`` seeds; returns ``{"cases": [...]}``,
     per case its settings and :func:`summarize_methods` rows. A line per run goes to
-    ``stream`` (default stderr) unless ``quiet``."""
+    ``stream`` (default stderr) unless ``quiet``. ``bounds`` / ``grid``: for the
+    ``module:function`` plants among the cases, as ``tiltrotor optimize`` takes them."""
     methods = tuple(methods)
     if not methods or len(set(methods)) != len(methods):
         raise SettingsError(f"--methods must name each method once, got {','.join(methods) or 'none'}")
@@ -66,8 +67,12 @@ def run_method_study(cases, *, methods=METHODS, seeds: int = 10, seed: int = 0, 
     if twice:  # as --methods: a case named twice would run once and leave the progress count short
         raise SettingsError(f"name each case once; named more than once: {', '.join(twice)}")
     # every setting checked before the first run
+    spec = {"bounds": bounds, "grid": grid}
+    if (bounds is not None or grid is not None) and not any(":" in str(c) for c in cases):
+        raise SettingsError("--bounds / --grid are for plants given as module:function; no case here is one")
     plan = {c: {m: [RunSettings.resolve(c, seed=seed + r, method=m, width=width, generations=generations,
-                                        particles=particles, baselines=False) for r in range(seeds)]
+                                        particles=particles, baselines=False,
+                                        **(spec if ":" in str(c) else {})) for r in range(seeds)]
                 for m in methods} for c in cases}
     out = {"methods": list(methods), "seeds": int(seeds), "first_seed": int(seed), "cases": []}
     total, done = len(cases) * len(methods) * seeds, 0
