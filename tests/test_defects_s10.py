@@ -87,8 +87,8 @@ def test_a_figure_name_matplotlib_cannot_write_is_refused_before_the_work(tmp_pa
     assert model_cli.main(["validate", "--png", str(tmp_path / "v.txt")]) == 2
     assert "'.txt' is not an image format matplotlib writes" in capsys.readouterr().err
     csv = tmp_path / "g.csv"
-    assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", str(csv), "--png", str(tmp_path / "g")]) == 2
-    assert "no extension names an image format" in capsys.readouterr().err and not csv.exists()
+    assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", str(csv), "--png", str(tmp_path / "g.xyz")]) == 2
+    assert "'.xyz' is not an image format" in capsys.readouterr().err and not csv.exists()
     code, _, err = _cli(capsys, "bag", "compare", "bags/none.mcap", "bags/none.mcap", "--png", str(tmp_path / "c.csv"))
     assert code == 2 and "'.csv' is not an image format" in err
 
@@ -155,3 +155,8 @@ def test_a_function_plant_of_several_outputs_runs_and_study_takes_bounds(tmp_pat
     assert [r["method"] for r in json.loads(out)["cases"][0]["rows"]] == ["dpsork", "pso"]
     code, _, err = _cli(capsys, "study", "--methods", "dpsork", "--seeds", "1", "peaks20", "--bounds", "0,1")
     assert code == 2 and "no case here is one" in err
+
+
+def test_the_parameter_study_refuses_bounds_it_would_ignore(capsys):
+    code, _, err = _cli(capsys, "study", "--case", "peaks20", "--bounds", "0,1;0,1")
+    assert code == 2 and "parameter study runs a registered --case" in err

@@ -62,16 +62,17 @@ def _check_writable(option: str, path: str) -> None:
 
 def check_figure_name(option: str, path: str) -> None:
     """``path`` must end in an image format matplotlib writes (``.png``, ``.pdf``, ``.svg``,
-    ...), so a figure is never refused after the work that precedes it."""
+    ...; no extension: matplotlib adds ``.png``), so a figure is never refused after the
+    work that precedes it."""
     import os
 
     from matplotlib.backend_bases import FigureCanvasBase
 
     ext = os.path.splitext(str(path))[1].lower().lstrip(".")
     formats = FigureCanvasBase.get_supported_filetypes()
-    if ext not in formats:
-        raise CliError(f"cannot write {option} {path}: " + (f"'.{ext}' is not" if ext else "no extension names")
-                       + f" an image format matplotlib writes (use .png; also {', '.join(sorted(formats))})")
+    if ext and ext not in formats:  # no extension: matplotlib writes NAME.png, as it always did
+        raise CliError(f"cannot write {option} {path}: '.{ext}' is not an image format matplotlib writes "
+                       f"(use .png; also {', '.join(sorted(formats))})")
 
 
 def _check_trim_args(nac, V, elevator_gearing=None):

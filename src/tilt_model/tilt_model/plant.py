@@ -333,17 +333,20 @@ class FunctionPlant(Plant):
 
 def _probe_outputs(function, bounds, spec: str) -> list[str]:
     """The outputs of a plain function plant: ``["y"]`` for Y[N] or Y[N, 1], ``["y0", ...,
-    "y{k-1}"]`` for Y[N, k], learned from one call at the centre of the box (the call is
-    not otherwise used; an error there is reported as any call's)."""
+    "y{k-1}"]`` for Y[N, k] with k >= 2, learned from one call at the centre of the box
+    (its answer is not otherwise used). A probe that fails in any way (an error, a shape
+    that is not Y[1] or Y[1, k], a SystemExit) gives ``["y"]``: the run's first real batch
+    then reports the problem as it always did."""
     b = np.asarray(bounds, dtype=float)
     if b.ndim != 2 or b.shape[1] != 2:
         return ["y"]  # FunctionPlant names the problem with the bounds
     probe = FunctionPlant(function, bounds, name=spec.split(":", 1)[1])
     try:
-        k = probe._evaluate(b.mean(axis=1)[None, :]).shape[1]
-    except SystemExit as exc:  # as evaluate_batch: a user's plant must not end the program
-        raise PlantError(f"plant {probe.name!r} called sys.exit({exc.code!r}) while evaluating 1 point(s)") from None
-    return ["y"] if k == 1 else [f"y{i}" for i in range(k)]
+        y = probe._evaluate(b.mean(axis=1)[None, :])
+    except (Exception, SystemExit):  # noqa: BLE001 - reported by the first real call instead
+        return ["y"]
+    k = y.shape[1] if y.ndim == 2 and y.shape[0] == 1 else 1
+    return [f"y{i}" for i in range(k)] if k >= 2 else ["y"]
 
 
 def load_plant_spec(spec: str, bounds: Sequence[Sequence[float]] | None = None) -> Plant:

@@ -48,7 +48,7 @@ def cmd_optimize(args) -> int:
         resumed = load_resume(args.resume)
         total = resumed.config.get("generations")
         if resumed.passed_over:  # said even with --quiet: the record resumed from is not run.mcap
-            sys.stderr.write(f"tiltrotor optimize: {resumed.passed_over}; resuming from {resumed.path} instead\n")
+            sys.stderr.write(f"tiltrotor optimize: {resumed.passed_over}: resuming from {resumed.path} instead\n")
         if not args.quiet:
             sys.stderr.write(f"tiltrotor optimize resuming {args.resume} from {resumed.path.name} "
                              f"(generation {resumed.state.generation} of {total})\n")
@@ -156,6 +156,9 @@ def cmd_study(args) -> int:
         _check_seed_span(args.seed, args.seeds, "--seeds")
         return _cmd_method_study(args)
     _check_seed_span(args.seed, args.repeats, "--repeats")
+    if args.bounds is not None or args.grid is not None:
+        raise ValueError("--bounds / --grid are for module:function plants in the optimizer comparison "
+                         "(study --methods ... CASE); the parameter study runs a registered --case")
     from tilt_optimizer.run.study import run_study
 
     result = run_study(

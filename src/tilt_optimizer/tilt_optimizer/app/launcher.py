@@ -384,6 +384,11 @@ def _launch(case, *, seed, in_process, model_nodes, options, out_dir, timeout_s,
             check = {"network_file": net_file, "points": int(X.shape[0]),
                      "max_abs_diff_vs_core": float(np.max(np.abs(Y - net.predict(X))))}
             _log(f"surrogate node serves {net_file}: |node - core| = {check['max_abs_diff_vs_core']:.1e}", quiet)
+        if procs is not None:  # a model node lost after the last poll is listed too
+            try:
+                procs.check_alive()
+            except RuntimeError:
+                pass  # the run is done; the exit codes are logged at the stop
         report["launch"] = {"mode": mode, "namespace": ns, "model_nodes": namespaces, "ros_domain_id": env.get("ROS_DOMAIN_ID"),
                             "discovery_range": env.get("ROS_AUTOMATIC_DISCOVERY_RANGE"),
                             "run_case_wall_s": run_wall, "total_wall_s": time.perf_counter() - t0,

@@ -41,7 +41,11 @@ class Resumed:
 
 class _NothingToResume(RecordError):
     """The record holds no complete generation: empty, cut inside its header or before
-    any channel, or stopped before its first generation (a stub)."""
+    any channel, or stopped before its first generation (a stub). ``why``: the short reason."""
+
+    def __init__(self, message: str, why: str = ""):
+        super().__init__(message)
+        self.why = why or message
 
 
 def _resumable(path: Path):
@@ -54,7 +58,8 @@ def _resumable(path: Path):
         text = str(exc)
         if size == 0 or "inside the MCAP header" in text or "readable before the cut" in text:
             raise _NothingToResume(f"cannot resume from {path}: {text}; the run stopped before its first "
-                                   f"generation was recorded, so start it again (--force replaces it)") from None
+                                   f"generation was recorded, so start it again (--force replaces it)",
+                                   why=text) from None
         raise
     if rec.damaged is not None:
         raise RecordError(f"cannot resume from {path}: the record is damaged in {rec.damaged}")
@@ -63,11 +68,15 @@ def _resumable(path: Path):
     done = [g for g, s in rec.states.items() if s.get("complete")]
     if not done:
         raise _NothingToResume(f"cannot resume from {path}: no complete generation recorded (state and "
-                               f"progress); start the run again (--force replaces it)")
+                               f"progress); start the run again (--force replaces it)",
+                               why="no complete generation recorded")
     gens = rec.config.get("generations") if isinstance(rec.config, dict) else None
-    if isinstance(gens, int) and not all(isinstance(g, int) and 1 <= g <= gens for g in done):
-        bad = max(done) if all(isinstance(g, int) for g in done) else "?"
-        raise RecordError(f"cannot resume from {path}: it records generation {bad}, outside the run's "
+    if not (isinstance(gens, int) and gens >= 1):
+        raise RecordError(f"cannot resume from {path}: its /run_config gives no number of generations "
+                          f"({gens!r}); the record is damaged or not this suite's")
+    outside = [g for g in done if not (isinstance(g, int) and 1 <= g <= gens)]
+    if outside:
+        raise RecordError(f"cannot resume from {path}: it records generation {outside[0]}, outside the run's "
                           f"1..{gens} of its /run_config (the record is damaged or not this suite's)")
     return rec, done
 
@@ -137,27 +146,32 @@ def load_resume(run_dir) -> Resumed:
     # holds nothing to resume (a stub) is.
     candidates = [path] + sorted(path.parent.glob(path.stem + ".interrupted*.mcap"),
                                  key=lambda p: p.stat().st_mtime, reverse=True)
-    first_error = None
+    errors = []
     for i, cand in enumerate(candidates):
         try:
             rec, done = _resumable(cand)
         except RecordError as exc:
             if i == 0 and not isinstance(exc, _NothingToResume):
-                raise
-            first_error = first_error or exc
+                older = f"; older records beside it: {', '.join(p.name for p in candidates[1:])}" \
+                    if len(candidates) > 1 else ""
+                raise RecordError(f"{exc}{older}") from None
+            errors.append(exc)
             continue
         path = cand
         break
     else:
-        raise first_error
-    passed_over = str(first_error) if path != candidates[0] else None
+        if len(errors) == 1:
+            raise errors[0]
+        raise RecordError("; ".join(str(e) for e in errors))  # each record tried, and why not
+    passed_over = (f"{candidates[0]} holds nothing to resume ({errors[0].why})"
+                   if path != candidates[0] else None)
     if isinstance(rec.config, dict) and rec.config.get("method") == "de":
         raise RecordError(f"cannot resume from {path}: a run with --method de (scipy's differential_evolution) "
                           f"cannot continue from a recorded generation; start it again")
     g = max(done)
     s = rec.states[g]
     prog = [p for p in rec.progress if p["generation"] <= g]
-    if [p["generation"] for p in prog] != list(range(1, g + 1)):
+    if len(prog) != g or any(p["generation"] != i + 1 for i, p in enumerate(prog)):
         raise RecordError(f"cannot resume from {path}: generations 1..{g} are not all recorded")
     state = _swarm_state(s, rec.config, path, g)
     cut = s["log_time"]
@@ -218,11 +232,13 @@ def _check_same_plant(resumed: Resumed, settings: RunSettings, model) -> None:
     now = plant.evaluate_batch(X, check_bounds=False).outputs
     same = np.isclose(now, truth, rtol=1e-9, atol=1e-12) | (np.isnan(now) & np.isnan(truth))
     if not same.all():
-        diff = np.abs(now - truth)
-        worst = float(np.nanmax(diff)) if np.isfinite(diff).any() else float("nan")
+        failed = int(np.sum(np.isnan(now) != np.isnan(truth)))  # answered once, not now (or the reverse)
+        diff = np.abs(now - truth)[~same & ~np.isnan(now) & ~np.isnan(truth)]
+        by = f", by up to {float(diff.max()):.3g}" if diff.size else ""
+        also = f"; {failed} answered in the record and not now, or the reverse" if failed else ""
         raise RecordError(f"cannot resume from {resumed.path}: the plant gives other values than the recorded "
-                          f"ones on the run's first model batch ({int((~same).sum())} of {same.size} differ, "
-                          f"by up to {worst:.3g}): it changed since the run, and resuming would mix two "
+                          f"ones on the run's first model batch ({int((~same).sum())} of {same.size} "
+                          f"differ{by}{also}): it changed since the run, and resuming would mix two "
                           f"plants in one record; start the run again (--force replaces it)")
 
 

@@ -26,6 +26,7 @@ __all__ = ["run_study"]
 def _runs(case, n_samples, n_particles, repeats, generations, seed, step, quiet, label):
     # the paper's study: the rule's widths (no width selection, no polish), with the case's
     # output weights and validation set, so its MSE is the one tiltrotor optimize reports
+    # with --width rule --polish 0
     plant = case.plant()
     net, problem = make_problem(case, plant, n_samples, "rule")
     curves = []
