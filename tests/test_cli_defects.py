@@ -437,7 +437,7 @@ def test_a_generation_number_past_the_runs_is_refused_at_once(peaks_runs, tmp_pa
 
     bad = _craft(peaks_runs[0] / "run.mcap", tmp_path / "huge" / "run.mcap", _cut_after_state(3, relabel))
     line = _resume_error(capsys, bad)
-    assert "generation 2147483647, outside the run's 1..5" in line, line
+    assert "generation 2147483647" in line and "outside the run's 1..5" in line, line
 
 
 def test_a_damaged_run_record_is_never_passed_over_for_an_older_one(peaks_runs, tmp_path, capsys):
@@ -505,3 +505,16 @@ def test_a_user_plant_changed_since_the_run_is_not_resumed(tmp_path, monkeypatch
                           "--no-figures", "--json")
     assert code == 0, err
     assert json.loads(out)["optimized"]["mse"] == json.loads((full / "report.json").read_text())["optimized"]["mse"]
+
+
+def test_bag_info_flags_a_generation_past_the_runs(peaks_runs, tmp_path, capsys):
+    """bag info printed "generations recorded: 2147483647 of 5" for the crafted record of
+    test_a_generation_number_past_the_runs_is_refused_at_once; it is reported damaged."""
+    def relabel(topic, msg, k):
+        if topic == "/optimizer_progress" and msg["generation"] == 3:
+            msg["generation"] = 2**31 - 1
+        return msg
+
+    bad = _craft(peaks_runs[0] / "run.mcap", tmp_path / "huge2" / "run.mcap", _cut_after_state(3, relabel))
+    code, _, err = _cli(capsys, "bag", "info", str(bad))
+    assert code == 1 and "generation 2147483647 is outside the run's 1..5" in err, err

@@ -55,6 +55,7 @@ __all__ = [
     "RECORD_VERSION",
     "TOPICS",
     "RecordError",
+    "RecordHoldsNothing",
     "RecordWarning",
     "RecordWriter",
     "RunRecord",
@@ -93,6 +94,11 @@ _STATE_ARRAYS = ("positions", "velocities", "fitness", "pbest_x", "pbest_f", "gb
 
 class RecordError(ValueError):
     """A file that is not a readable run record (empty, foreign, newer version, missing)."""
+
+
+class RecordHoldsNothing(RecordError):
+    """A run record with nothing readable in it yet: empty, cut inside its MCAP header, or
+    cut before its first channel (a run stopped in its first second)."""
 
 
 class RecordWarning(UserWarning):
@@ -300,12 +306,12 @@ def read_run(path, *, keep_raw: bool = False) -> RunRecord:
     if path.is_dir():
         raise RecordError(f"{path} is a folder, not a run record (did you mean {path / 'run.mcap'}?)")
     if size == 0:
-        raise RecordError(f"run record {path} is empty (0 bytes)")
+        raise RecordHoldsNothing(f"run record {path} is empty (0 bytes)")
     with open(path, "rb") as fh:
         head = fh.read(len(_MAGIC))
         if head != _MAGIC[: len(head)] or len(head) < len(_MAGIC):
             if head == _MAGIC[: len(head)]:
-                raise RecordError(f"run record {path} is cut short inside the MCAP header ({size} bytes)")
+                raise RecordHoldsNothing(f"run record {path} is cut short inside the MCAP header ({size} bytes)")
             raise RecordError(f"{path} is not an MCAP file (no MCAP magic bytes); not a run record")
         fh.seek(0)
         factory = DecoderFactory()
@@ -358,14 +364,23 @@ def read_run(path, *, keep_raw: bool = False) -> RunRecord:
         if not rec.topics and rec.damaged:
             raise RecordError(f"{path} is damaged in {rec.damaged}, before any channel could be read")
         if not rec.topics:
-            raise RecordError(f"{path} is an MCAP file without any channel readable before the "
-                              f"{'cut' if not rec.complete else 'end'}; not a run record")
+            kind = RecordHoldsNothing if not rec.complete else RecordError  # cut before its first channel
+            raise kind(f"{path} is an MCAP file without any channel readable before the "
+                       f"{'cut' if not rec.complete else 'end'}; not a run record")
         raise RecordError(f"{path} is an MCAP file but not a run record (no tilt_interfaces messages; topics: "
                           f"{', '.join(sorted(rec.topics))})")
     if rec.config is None:
         _warn(rec, "no readable /run_config message (a recording of the ROS topics without the run's "
                    "configuration?)")
     rec.progress.sort(key=lambda p: p["generation"])
+    gens = rec.config.get("generations") if isinstance(rec.config, dict) else None
+    if isinstance(gens, int) and rec.progress and not 1 <= rec.progress[0]["generation"] <= \
+            rec.progress[-1]["generation"] <= gens:
+        outside = next(p["generation"] for p in (rec.progress[0], rec.progress[-1])
+                       if not 1 <= p["generation"] <= gens)
+        rec.damaged = rec.damaged or (f"/optimizer_progress: generation {outside} is outside the run's "
+                                      f"1..{gens} of its /run_config")
+        _warn(rec, f"record damaged in {rec.damaged}")
     _drop_other_runs_result(rec)
     return rec
 

@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from tilt_msgs_py.record import ALIASES, RECORD_VERSION, RecordError, RecordWarning, RunRecord, read_run
+from tilt_msgs_py.record import (ALIASES, RECORD_VERSION, RecordError, RecordHoldsNothing, RecordWarning, RunRecord,
+                                 read_run)
 from tilt_optimizer.core.dpsork import SwarmState
 
 from .recorder import STATE_ARRAYS
@@ -50,17 +51,13 @@ class _NothingToResume(RecordError):
 
 def _resumable(path: Path):
     try:
-        size = path.stat().st_size
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RecordWarning)
             rec = read_run(path, keep_raw=True)
-    except RecordError as exc:
-        text = str(exc)
-        if size == 0 or "inside the MCAP header" in text or "readable before the cut" in text:
-            raise _NothingToResume(f"cannot resume from {path}: {text}; the run stopped before its first "
-                                   f"generation was recorded, so start it again (--force replaces it)",
-                                   why=text) from None
-        raise
+    except RecordHoldsNothing as exc:  # empty, cut in its header or before its first channel
+        raise _NothingToResume(f"cannot resume from {path}: {exc}; the run stopped before its first "
+                               f"generation was recorded, so start it again (--force replaces it)",
+                               why=str(exc)) from None
     if rec.damaged is not None:
         raise RecordError(f"cannot resume from {path}: the record is damaged in {rec.damaged}")
     if rec.config is None:
