@@ -50,7 +50,6 @@ def _workers_arg(text: str) -> int:
 def _check_writable(option: str, path: str) -> None:
     """An output file's folder must exist (checked before any work, not after); a figure's
     name must end in a format matplotlib writes."""
-    import os
     d = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(d):
         raise CliError(f"cannot write {option} {path}: folder {d} does not exist")
@@ -64,8 +63,6 @@ def check_figure_name(option: str, path: str) -> None:
     """``path`` must end in an image format matplotlib writes (``.png``, ``.pdf``, ``.svg``,
     ...; no extension: matplotlib adds ``.png``), so a figure is never refused after the
     work that precedes it."""
-    import os
-
     from matplotlib.backend_bases import FigureCanvasBase
 
     ext = os.path.splitext(str(path))[1].lower().lstrip(".")

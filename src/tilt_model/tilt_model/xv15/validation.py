@@ -279,10 +279,11 @@ def validate(callback=None, workers: int = 1) -> dict:
             1316.0, hv.diagnostics["power_total_kW"])
         T = hv.diagnostics["thrust_total_N"]
         add("hover download, % of thrust", "flaps deflected", "TM X-62407 s5.1", 7.0, 100.0 * (T - W) / T)
-        add("hover pitch damping -Mq, 1/s", "SCAS off", "TM X-62407 Table 8.3.2",
-            0.85, -_derivative(hv, "q", "q_dot", 0.01))
+        d_hover = -_derivative(hv, "q", "q_dot", 0.01)  # pitch damping, 1/s (also the 1-second check's)
+        s_hover = abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05))  # rad/s^2 per inch of stick
+        add("hover pitch damping -Mq, 1/s", "SCAS off", "TM X-62407 Table 8.3.2", 0.85, d_hover)
         add("hover pitch control power, rad/s^2 (full fore-aft stick)", "SCAS off, +-4.8 in",
-            "TM X-62407 Table 8.3.2", 1.68, abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05)) * STICK_LON_IN)
+            "TM X-62407 Table 8.3.2", 1.68, s_hover * STICK_LON_IN)
         add("hover heave damping Zw, 1/s", "hover", "TM-89428", -0.105, _derivative(hv, "w", "w_dot", 0.1))
         add("power required, helicopter mode, kW", "40 kt / 58 kt", "TM X-62407 Fig 5.4.2",
             [780.0, 631.0], [power_kw(_kt(40), 0.0), power_kw(_kt(58), 0.0)])
@@ -310,8 +311,6 @@ def validate(callback=None, workers: int = 1) -> dict:
         add("conversion corridor high-speed limit, m/s", "mast 60 deg, cruise torque limit (1,417 kW)",
             "TM X-62407 Fig 5.4.1", 80.0, high_speed_limit(30.0, 1417.0))
         sup = []
-        d_hover = -_derivative(hv, "q", "q_dot", 0.01)
-        s_hover = abs(_derivative(hv, "stick_lon_in", "q_dot", 0.05))
         att, fwd, aft = attitude_response_deg_per_in(hv, details=True)
         sup.append(_row("hover pitch attitude in 1 s per inch of fore-aft stick, deg/in", "SCAS off",
                         "TM X-62407 Table 8.3.2", 9.0, att))
@@ -344,7 +343,7 @@ def curves(quick: bool = False, result=None):
     ``result`` (of :func:`validate`): its corridor rows (nacelle 30 / 70 / 90, refined to
     0.25 m/s) are used instead of computing those limits again."""
     out = {}
-    nacs = [0.0, 30.0, 50.0, 70.0, 90.0] if not quick else [0.0, 30.0, 70.0, 90.0]
+    nacs = [0.0, 30.0, 70.0, 90.0] if quick else [0.0, 30.0, 50.0, 70.0, 90.0]
     step, refine = (10.0, 2.5) if quick else (5.0, 1.0)
     known = {}
     if result is not None:

@@ -188,7 +188,22 @@ def _err_map(rec):
     return v["grid"], np.sum((v["prediction"] - v["truth"]) ** 2, axis=1)
 
 
+def _check_png(png, a, b) -> None:
+    """``--png`` of ``bag compare``, checked before any record is read: not one of the
+    inputs, and a name matplotlib can write."""
+    from tilt_model.cli import CliError, check_figure_name
+
+    if Path(png).resolve() in {_path(p).resolve() for p in (a, b) if Path(p).exists()}:
+        raise ValueError(f"--png {png} is one of the inputs; not writing over it")
+    try:
+        check_figure_name("--png", png)
+    except CliError as exc:  # a usage error, in the bag tools' one-line form
+        raise ValueError(str(exc)) from None
+
+
 def compare(a, b, png=None) -> dict:
+    if png is not None:
+        _check_png(png, a, b)
     ra, rb = _read(a), _read(b)
     ca, cb = _config_view(ra.config), _config_view(rb.config)
     keys = list(dict.fromkeys(list(ca) + list(cb)))
@@ -221,8 +236,6 @@ def compare(a, b, png=None) -> dict:
     if png is None:  # no --png, no file: `bag compare` only reads (it never writes into the current folder)
         return out
     png = Path(png)
-    if png.resolve() in (_path(a).resolve(), _path(b).resolve()):
-        raise ValueError(f"--png {png} is one of the inputs; not writing over it")
     _plot_compare(png, ra, rb, out, ea, eb)
     out["png"] = str(png)
     return out
@@ -268,16 +281,6 @@ def _plot_compare(png: Path, ra, rb, out, ea, eb) -> None:
 
 
 def cmd_compare(args) -> int:
-    if args.png:
-        from tilt_model.cli import CliError, check_figure_name
-
-        inputs = {_path(p).resolve() for p in (args.a, args.b) if Path(p).exists()}
-        if Path(args.png).resolve() in inputs:
-            raise ValueError(f"--png {args.png} is one of the inputs; not writing over it")
-        try:
-            check_figure_name("--png", args.png)
-        except CliError as exc:  # a usage error, in the bag tools' one-line form
-            raise ValueError(str(exc)) from None
     out = compare(args.a, args.b, png=args.png)
     if args.json:
         print(dumps(out))

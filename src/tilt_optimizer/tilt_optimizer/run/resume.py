@@ -71,10 +71,7 @@ def _resumable(path: Path):
     if not (isinstance(gens, int) and gens >= 1):
         raise RecordError(f"cannot resume from {path}: its /run_config gives no number of generations "
                           f"({gens!r}); the record is damaged or not this suite's")
-    outside = [g for g in done if not (isinstance(g, int) and 1 <= g <= gens)]
-    if outside:
-        raise RecordError(f"cannot resume from {path}: it records generation {outside[0]}, outside the run's "
-                          f"1..{gens} of its /run_config (the record is damaged or not this suite's)")
+    # (a generation outside 1..gens makes read_run mark the record damaged, refused above)
     return rec, done
 
 
@@ -248,7 +245,5 @@ def _warn_other_pycma(config: dict, polish: int) -> None:
     import cma
 
     if str(recorded) != cma.__version__:
-        import warnings
-
         warnings.warn(f"the record was polished with pycma {recorded}, this suite has {cma.__version__}: the "
                       f"resumed run's polish may give other numbers than the uninterrupted run", stacklevel=2)
