@@ -10,7 +10,15 @@ import sys
 from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-os.environ.setdefault("ROS_DOMAIN_ID", "99")
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import ros_env  # noqa: E402
+
+# a test that picks no domain runs on its process's default one (each pytest-xdist worker
+# has its own block of domains, so two workers never share one)
+if "PYTEST_XDIST_WORKER" in os.environ:
+    os.environ["ROS_DOMAIN_ID"] = str(ros_env.default_domain())
+else:
+    os.environ.setdefault("ROS_DOMAIN_ID", str(ros_env.default_domain()))
 os.environ.setdefault("MPLBACKEND", "Agg")
 os.environ.setdefault("ROS_LOG_DIR", str(Path(__file__).resolve().parent.parent / "build" / "ros_log"))
 
@@ -26,3 +34,14 @@ for pkg in ("tilt_model", "tilt_surrogate", "tilt_optimizer", "tilt_msgs_py"):
     p = str(_REPO / "src" / pkg)
     if p not in sys.path:
         sys.path.insert(0, p)
+
+#: the modules that take longest (pytest --durations on a 2-core machine), longest first:
+#: run first, so that pytest-xdist's workers (scripts/test.sh runs two, a module to a
+#: worker) do not end with one of them still running alone
+SLOW_MODULES = ("test_xv15_studies", "test_xv15_controls", "test_cli_defects", "test_loop_launch",
+                "test_launch_signals", "test_pattern_run", "test_launcher", "test_loop_core", "test_resume")
+
+
+def pytest_collection_modifyitems(session, config, items):
+    rank = {name: i for i, name in enumerate(SLOW_MODULES)}
+    items.sort(key=lambda item: rank.get(item.module.__name__.rsplit(".", 1)[-1], len(rank)))

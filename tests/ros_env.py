@@ -3,7 +3,8 @@
 Every ROS test module calls ``ros_env.setup(__name__)`` (or uses :func:`ros_context`)
 before ``rclpy.init``: discovery stays on this host (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST)
 and each module gets its own ROS_DOMAIN_ID, so test modules (and parallel CI jobs on
-other domains) never see each other's nodes. CI runs these tests inside a loopback-only
+other domains) never see each other's nodes; under pytest-xdist each worker has a block
+of domains of its own (:func:`domain_block`). CI runs these tests inside a loopback-only
 network namespace (``unshare -n`` + ``ip link set lo up``).
 """
 from __future__ import annotations
@@ -18,13 +19,31 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-#: fixed domains for the known ROS test modules; any other module hashes into 51..100
+#: fixed places (within a worker's block, below) for the known ROS test modules; any other
+#: module hashes into the rest of the block
 DOMAINS = {
-    "test_ros_model_node": 41,
-    "test_ros_surrogate_node": 42,
-    "test_ros_optimizer": 43,
-    "test_msgs_py": 44,
+    "test_ros_model_node": 1,
+    "test_ros_surrogate_node": 2,
+    "test_ros_optimizer": 3,
+    "test_msgs_py": 4,
 }
+#: the ROS_DOMAIN_IDs the tests use, 10..99 (ROS's portable range is 0..101)
+FIRST_DOMAIN, LAST_DOMAIN = 10, 99
+
+
+def domain_block() -> tuple[int, int]:
+    """The domains of this test process: all of 10..99, or, under pytest-xdist
+    (``scripts/test.sh`` runs two workers), a block of its own per worker, so that modules
+    running at the same time on different workers can never share a domain. The block's
+    first domain is the process's default (conftest.py)."""
+    count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
+    index = int(worker[2:]) if worker[2:].isdigit() else 0
+    size = (LAST_DOMAIN - FIRST_DOMAIN + 1) // max(count, 1)
+    if size < 2 * len(DOMAINS):
+        raise RuntimeError(f"too many pytest-xdist workers ({count}) for the ROS test domains")
+    start = FIRST_DOMAIN + index * size
+    return start, size
 
 
 def add_src_paths() -> None:
@@ -35,11 +54,19 @@ def add_src_paths() -> None:
             sys.path.append(p)
 
 
+def default_domain() -> int:
+    """The ROS_DOMAIN_ID of a test that picks none (conftest.py sets it)."""
+    return domain_block()[0]
+
+
 def domain_id(module_name: str) -> int:
+    """The ROS_DOMAIN_ID of test module ``module_name``, inside this process's block."""
+    start, size = domain_block()
     base = module_name.rsplit(".", 1)[-1]
     if base in DOMAINS:
-        return DOMAINS[base]
-    return 51 + zlib.crc32(base.encode()) % 50
+        return start + DOMAINS[base]
+    free = size - len(DOMAINS) - 1
+    return start + len(DOMAINS) + 1 + zlib.crc32(base.encode()) % free
 
 
 def setup(module_name: str) -> int:

@@ -141,7 +141,7 @@ def test_memory_check_covers_run_case_itself(monkeypatch, tmp_path):
 
 
 @pytest.mark.parametrize("samples, particles, draws, upper", [
-    (200, 4, 2, 3.0),  # the N x N arrays dominate: the estimate is close
+    (120, 3, 1, 3.0),  # the N x N arrays dominate: the estimate is close (about 2x)
     (40, 6, 3, 12.0),  # small: the plant allowance (8 kB a point, for the XV-15) dominates
 ])
 def test_memory_estimate_bounds_the_measured_peak(samples, particles, draws, upper):

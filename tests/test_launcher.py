@@ -17,7 +17,9 @@ OPTS = {"generations": 12, "figures": False, "random_draws": 5}
 
 @pytest.fixture(scope="module")
 def embedded(tmp_path_factory):
-    os.environ["ROS_DOMAIN_ID"] = "61"
+    import ros_env
+
+    os.environ["ROS_DOMAIN_ID"] = str(ros_env.domain_id(__name__))
     return run_case("peaks20", seed=2, generations=12, figures=False, random_draws=5,
                     out_dir=tmp_path_factory.mktemp("emb") / "run")
 

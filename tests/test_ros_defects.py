@@ -469,7 +469,9 @@ class Twice(Node):
     def destroy_node(self):
         os.kill(os.getpid(), signal.SIGINT)  # the second one, while the node is cleaned up
         time.sleep(0.5)
-        print("destroyed", flush=True)
+        # rclpy's signal thread shuts the context down a moment after the KeyboardInterrupt:
+        # spin_node must wait for it before it destroys anything (racing it crashed once in CI)
+        print("destroyed", "valid" if self.context.ok() else "down", flush=True)
         return super().destroy_node()
 
 spin_node(Twice)
@@ -482,12 +484,14 @@ def test_second_sigint_during_clean_up_prints_no_traceback(tmp_path, executor):
     # spin_node on either executor (TILT_ROS_EXECUTOR): a Ctrl-C ends the spin, cleanly
     script = tmp_path / "twice.py"
     script.write_text(SIGINT_TWICE.format(paths=[str(REPO / "src" / p) for p in ("tilt_msgs_py", "tilt_model")]))
-    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=60,
-                       env={**os.environ, "TILT_ROS_EXECUTOR": executor})
+    # (-X faulthandler: a native crash prints where it happened)
+    r = subprocess.run([sys.executable, "-X", "faulthandler", str(script)], capture_output=True, text=True,
+                       timeout=60, env={**os.environ, "TILT_ROS_EXECUTOR": executor})
     assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr[-2000:]
     # (Fast DDS writes its own transport errors to stdout where /dev/shm is small: not ours)
     ours = " ".join(line for line in r.stdout.splitlines() if "RTPS_" not in line).split()
-    assert r.returncode == 0 and ours == ["destroyed", "clean", "exit"], (r.returncode, r.stdout)
+    assert r.returncode == 0 and ours == ["destroyed", "down", "clean", "exit"], (r.returncode, r.stdout,
+                                                                                 r.stderr[-2000:])
 
 
 def test_the_executor_is_chosen_by_name_or_environment(ctx, monkeypatch):

@@ -27,7 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from .record import RecordWriter, msg_to_dict
-from .ros_setup import _uninterruptible, localhost_default
+from .ros_setup import _uninterruptible, await_signal_shutdown, localhost_default
 
 __all__ = ["RecorderNode", "SUBSCRIBED", "main"]
 
@@ -134,9 +134,12 @@ def main(argv=None) -> int:
         return 2
     from rclpy.executors import ExternalShutdownException
 
+    interrupted = False
     try:
         rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):  # Ctrl-C or SIGTERM: finish the file
+    except KeyboardInterrupt:  # Ctrl-C: finish the file
+        interrupted = True
+    except ExternalShutdownException:  # SIGTERM: the same
         pass
     except Exception:  # noqa: BLE001
         # a Ctrl-C racing a message being taken (rclpy's take or wait-set set-up on a context
@@ -145,6 +148,8 @@ def main(argv=None) -> int:
             raise
     finally:
         with _uninterruptible():
+            if interrupted:
+                await_signal_shutdown(node.context)
             node.close()
             node.destroy_node()
             if rclpy.ok():

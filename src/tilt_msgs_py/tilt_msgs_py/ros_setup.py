@@ -14,7 +14,7 @@ import os
 import signal
 import threading
 
-__all__ = ["localhost_default", "spin_node", "make_executor", "executor_kind", "EXECUTORS", "LOOP_EXECUTOR",
+__all__ = ["localhost_default", "spin_node", "await_signal_shutdown", "make_executor", "executor_kind", "EXECUTORS", "LOOP_EXECUTOR",
            "NodeConfigError", "guard_parameters", "check_start_up_parameters", "refuse_parameters"]
 
 
@@ -42,6 +42,29 @@ def _uninterruptible():
         yield
     finally:
         signal.signal(signal.SIGINT, old)
+
+
+def await_signal_shutdown(context, timeout_s: float = 1.0) -> bool:
+    """After a Ctrl-C, wait (at most ``timeout_s``) until rclpy's own SIGINT handler has shut
+    ``context`` down; True when it is down.
+
+    rclpy's handler shuts the contexts down from a thread of its own, a moment after Python
+    raises the KeyboardInterrupt (measured: the context was still valid when the exception
+    was caught in 2 of 3 tries, and down 0.6 ms later). Destroying the executor and the node
+    while that shutdown runs races it: CI saw a node die with SIGSEGV at that point, once.
+    Where rclpy's handler is not installed (``SignalHandlerOptions.NO``) nobody else will
+    shut the context down and this returns at once.
+    """
+    import time
+
+    from rclpy.signals import SignalHandlerOptions, get_current_signal_handlers_options
+
+    if get_current_signal_handlers_options() not in (SignalHandlerOptions.ALL, SignalHandlerOptions.SIGINT):
+        return not context.ok()
+    deadline = time.monotonic() + timeout_s
+    while context.ok() and time.monotonic() < deadline:
+        time.sleep(0.001)
+    return not context.ok()
 
 
 #: the executors a node of the suite can spin on (``TILT_ROS_EXECUTOR``)
@@ -141,9 +164,12 @@ def spin_node(make_node, args=None, *, threads: int = 0) -> None:
         raise SystemExit(2) from None
     executor = make_executor(threads=threads)
     executor.add_node(node)
+    interrupted = False
     try:
         spin(executor, node.context)
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except KeyboardInterrupt:
+        interrupted = True
+    except ExternalShutdownException:
         pass
     except Exception:  # noqa: BLE001
         # a shutdown (Ctrl-C, SIGTERM) racing the executor's wait-set set-up surfaces as
@@ -152,6 +178,8 @@ def spin_node(make_node, args=None, *, threads: int = 0) -> None:
             raise
     finally:
         with _uninterruptible():
+            if interrupted:  # let rclpy's signal thread finish its shutdown first
+                await_signal_shutdown(node.context)
             executor.shutdown()
             node.destroy_node()
             if rclpy.ok():

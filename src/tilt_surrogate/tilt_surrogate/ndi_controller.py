@@ -305,7 +305,7 @@ def main(args=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from tilt_msgs_py.ros_setup import make_executor, spin
+    from tilt_msgs_py.ros_setup import await_signal_shutdown, make_executor, spin
 
     rclpy.init(args=args)
     nodes = []
@@ -330,11 +330,16 @@ def main(args=None):
         ex = make_executor()
         for n in nodes:
             ex.add_node(n)
+        interrupted = False
         try:
             spin(ex, node.context)
-        except (KeyboardInterrupt, ExternalShutdownException):
+        except KeyboardInterrupt:
+            interrupted = True
+        except ExternalShutdownException:
             pass
         finally:
+            if interrupted:  # let rclpy's signal thread finish its shutdown first
+                await_signal_shutdown(node.context)
             if not node.reported and node.report_file:
                 with open(node.report_file, "w") as fh:
                     fh.write(json.dumps(node.summary()))
