@@ -51,7 +51,9 @@ def await_signal_shutdown(context, timeout_s: float = 1.0) -> bool:
     rclpy's handler shuts the contexts down from a thread of its own, a moment after Python
     raises the KeyboardInterrupt (measured: the context was still valid when the exception
     was caught in 2 of 3 tries, and down 0.6 ms later). Destroying the executor and the node
-    while that shutdown runs races it: CI saw a node die with SIGSEGV at that point, once.
+    while that shutdown runs races it. (CI once saw a node die with SIGSEGV between its first
+    Ctrl-C and its clean-up; 520 tries here did not crash, so that this race was the cause
+    is inferred, not shown.)
     Where rclpy's handler is not installed (``SignalHandlerOptions.NO``) nobody else will
     shut the context down and this returns at once.
     """
