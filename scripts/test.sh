@@ -18,9 +18,13 @@ python -m ruff check "$REPO"
 export TILT_REQUIRE_ROS=1   # the setup installed rclpy: a ROS test must not be skipped
 CORES=$(python -c 'import os; print(len(os.sched_getaffinity(0)))')
 WORKERS=${TILT_TEST_WORKERS:-$(( CORES < 4 ? CORES : 4 ))}
+case "$WORKERS" in
+  ''|*[!0-9]*) echo "[test] ERROR: TILT_TEST_WORKERS=$WORKERS is not a number of workers" >&2; exit 2 ;;
+esac
 if [ "$WORKERS" -gt 1 ]; then
   echo "[test] $WORKERS pytest-xdist workers (TILT_TEST_WORKERS), a test module to a worker" >&2
-  CMD=(python -m pytest -q -rs -n "$WORKERS" --dist loadfile "$@" tests)
+  # no worker restarts: a restarted worker would have no block of ROS domains of its own
+  CMD=(python -m pytest -q -rs -n "$WORKERS" --dist loadfile --max-worker-restart 0 "$@" tests)
 else
   CMD=(python -m pytest -q -rs -p no:xdist "$@" tests)
 fi

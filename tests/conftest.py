@@ -13,8 +13,10 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import ros_env  # noqa: E402
 
-# a test that picks no domain runs on its process's default one (each pytest-xdist worker
-# has its own block of domains, so two workers never share one)
+# the process's default domain, the first of its block (each pytest-xdist worker has a
+# block of its own, so two workers never share a domain). A ROS test module's import-time
+# ros_env.setup(__name__) then sets its own domain of the block: a test that picks none
+# runs on whichever of the block's domains the environment holds, never another worker's.
 if "PYTEST_XDIST_WORKER" in os.environ:
     os.environ["ROS_DOMAIN_ID"] = str(ros_env.default_domain())
 else:
@@ -36,12 +38,12 @@ for pkg in ("tilt_model", "tilt_surrogate", "tilt_optimizer", "tilt_msgs_py"):
         sys.path.insert(0, p)
 
 #: the modules that take longest (pytest --durations on a 2-core machine), longest first:
-#: run first, so that pytest-xdist's workers (scripts/test.sh runs two, a module to a
-#: worker) do not end with one of them still running alone
+#: run first, so that pytest-xdist's workers (scripts/test.sh runs one per core, a module
+#: to a worker) do not end with one of them still running alone
 SLOW_MODULES = ("test_xv15_studies", "test_xv15_controls", "test_cli_defects", "test_loop_launch",
                 "test_launch_signals", "test_pattern_run", "test_launcher", "test_loop_core", "test_resume")
 
 
 def pytest_collection_modifyitems(session, config, items):
     rank = {name: i for i, name in enumerate(SLOW_MODULES)}
-    items.sort(key=lambda item: rank.get(item.module.__name__.rsplit(".", 1)[-1], len(rank)))
+    items.sort(key=lambda item: rank.get(item.path.stem, len(rank)))

@@ -32,13 +32,19 @@ FIRST_DOMAIN, LAST_DOMAIN = 10, 99
 
 
 def domain_block() -> tuple[int, int]:
-    """The domains of this test process: all of 10..99, or, under pytest-xdist
-    (``scripts/test.sh`` runs two workers), a block of its own per worker, so that modules
-    running at the same time on different workers can never share a domain. The block's
-    first domain is the process's default (conftest.py)."""
+    """(first domain, number of domains) of this test process: all of 10..99, or, under
+    pytest-xdist (``scripts/test.sh`` runs one worker per core, 4 at most), a block of its
+    own per worker, so that modules running at the same time on different workers can never
+    share a domain. The block's first domain is the process's default (conftest.py).
+
+    A worker that xdist starts in place of a crashed one (``gw{count}`` on) would have no
+    block of its own: it is refused (scripts/test.sh runs ``--max-worker-restart 0``)."""
     count = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1") or 1)
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     index = int(worker[2:]) if worker[2:].isdigit() else 0
+    if index >= count:
+        raise RuntimeError(f"pytest-xdist worker {worker} of {count} has no block of ROS domains of its own "
+                           "(a worker restarted after a crash? run with --max-worker-restart 0)")
     size = (LAST_DOMAIN - FIRST_DOMAIN + 1) // max(count, 1)
     if size < 2 * len(DOMAINS):
         raise RuntimeError(f"too many pytest-xdist workers ({count}) for the ROS test domains")

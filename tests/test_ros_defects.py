@@ -458,8 +458,26 @@ def test_both_nodes_reorder_columns_with_the_one_helper(surrogate, model, monkey
 SIGINT_TWICE = """
 import os, signal, sys, time
 sys.path[:0] = {paths!r}
+import rclpy
 from rclpy.node import Node
-from tilt_msgs_py.ros_setup import spin_node
+import tilt_msgs_py.ros_setup as ros_setup
+
+# rclpy's signal thread shuts the context down a moment after the KeyboardInterrupt:
+# spin_node must let it finish before it shuts the executor down and destroys the node
+# (racing it is the inferred cause of a SIGSEGV seen once in CI). Say what the context
+# was when the clean-up began.
+make_executor = ros_setup.make_executor
+def watched_executor(*args, **kwargs):
+    executor = make_executor(*args, **kwargs)
+    def shutdown(self, *a, **k):
+        print("clean-up", "valid" if rclpy.ok() else "down", flush=True)
+        return executor.shutdown(*a, **k)
+    # a stand-in with the executor's type name (ros_setup.spin tells an EventsExecutor by
+    # its name; the C++ one's attributes cannot be replaced)
+    watched = type(type(executor).__name__, (), dict(shutdown=shutdown,
+                                                     __getattr__=lambda self, name: getattr(executor, name)))
+    return watched()
+ros_setup.make_executor = watched_executor
 
 class Twice(Node):
     def __init__(self):
@@ -469,12 +487,10 @@ class Twice(Node):
     def destroy_node(self):
         os.kill(os.getpid(), signal.SIGINT)  # the second one, while the node is cleaned up
         time.sleep(0.5)
-        # rclpy's signal thread shuts the context down a moment after the KeyboardInterrupt:
-        # spin_node must wait for it before it destroys anything (racing it crashed once in CI)
-        print("destroyed", "valid" if self.context.ok() else "down", flush=True)
+        print("destroyed", flush=True)
         return super().destroy_node()
 
-spin_node(Twice)
+ros_setup.spin_node(Twice)
 print("clean exit", flush=True)
 """
 
@@ -490,8 +506,8 @@ def test_second_sigint_during_clean_up_prints_no_traceback(tmp_path, executor):
     assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr[-2000:]
     # (Fast DDS writes its own transport errors to stdout where /dev/shm is small: not ours)
     ours = " ".join(line for line in r.stdout.splitlines() if "RTPS_" not in line).split()
-    assert r.returncode == 0 and ours == ["destroyed", "down", "clean", "exit"], (r.returncode, r.stdout,
-                                                                                 r.stderr[-2000:])
+    assert r.returncode == 0 and ours == ["clean-up", "down", "destroyed", "clean", "exit"], \
+        (r.returncode, r.stdout, r.stderr[-2000:])
 
 
 def test_the_executor_is_chosen_by_name_or_environment(ctx, monkeypatch):

@@ -305,7 +305,7 @@ def main(args=None):
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
-    from tilt_msgs_py.ros_setup import await_signal_shutdown, make_executor, spin
+    from tilt_msgs_py.ros_setup import _uninterruptible, await_signal_shutdown, make_executor, spin
 
     rclpy.init(args=args)
     nodes = []
@@ -338,12 +338,13 @@ def main(args=None):
         except ExternalShutdownException:
             pass
         finally:
-            if interrupted:  # let rclpy's signal thread finish its shutdown first
-                await_signal_shutdown(node.context)
-            if not node.reported and node.report_file:
-                with open(node.report_file, "w") as fh:
-                    fh.write(json.dumps(node.summary()))
-            ex.shutdown()
+            with _uninterruptible():  # a second Ctrl-C does not cut the report short
+                if interrupted:  # let rclpy's signal thread finish its shutdown first
+                    await_signal_shutdown(node.context)
+                if not node.reported and node.report_file:
+                    with open(node.report_file, "w") as fh:
+                        fh.write(json.dumps(node.summary()))
+                ex.shutdown()
     finally:
         for n in nodes:
             try:
