@@ -105,7 +105,7 @@ def test_bag_info_does_not_invent_optimizer_settings_for_a_simulation_record():
     assert (old["method"], old["width"], old["polish"]) == ("dpsork", "rule", 0) and "simulation" not in old
 
 
-def test_bag_replay_refuses_a_recorded_truth_that_is_not_finite(tmp_path, capsys):
+def test_bag_replay_refuses_a_recorded_truth_that_is_not_finite(tmp_path, capsys, monkeypatch):
     """From outside (session 10): replay printed MSE nan and exited 0 for a record whose
     validation truth holds NaN."""
     import sys
@@ -127,6 +127,15 @@ def test_bag_replay_refuses_a_recorded_truth_that_is_not_finite(tmp_path, capsys
     code, _, err = _cli(capsys, "bag", "replay", str(bad))
     assert code == 2 and "validation truth holds 1 non-finite value(s)" in err, err
     assert _cli(capsys, "bag", "replay", str(src))[0] == 0
+    # through the node: refused before the node starts (it started one, then refused)
+    import tilt_surrogate.client as client
+
+    def no_node(*args, **kwargs):
+        raise AssertionError("a surrogate node was started for a record that cannot be replayed")
+
+    monkeypatch.setattr(client, "surrogate_predictor", no_node)
+    code, _, err = _cli(capsys, "bag", "replay", str(bad), "--via-node")
+    assert code == 2 and "validation truth holds 1 non-finite value(s)" in err, err
 
 
 def test_a_method_study_refuses_a_case_named_twice(capsys):

@@ -62,3 +62,14 @@ def test_one_resolver_with_its_own_error(tmp_path, monkeypatch, capsys):
 
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and f"known cases are {case_names()}" in err
+
+
+def test_the_output_options_are_runoutputs_fields_and_no_setting():
+    """The optimizer node and the launcher split a run's options by OUTPUT_OPTIONS (one list;
+    each held its own copy): every one is a RunOutput field, none a RunSettings one."""
+    import dataclasses
+
+    from tilt_optimizer.run.settings import OUTPUT_OPTIONS, RunOutput, RunSettings
+
+    assert set(OUTPUT_OPTIONS) <= {f.name for f in dataclasses.fields(RunOutput)}
+    assert not set(OUTPUT_OPTIONS) & {f.name for f in dataclasses.fields(RunSettings)}

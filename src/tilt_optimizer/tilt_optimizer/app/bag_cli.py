@@ -322,6 +322,7 @@ def replay(path, network=None, *, via_node: bool = False) -> dict:
         raise ValueError(f"{_path(path)} holds no /network message; give --network NET")
     else:
         net = RBFNetwork.from_dict(rec.network, source=f"/network of {_path(path)}")
+    _check_replayable(rec, path, net)  # a bad record is refused before any node starts
     if not via_node:
         out = _replay(rec, path, net, network, None)
         out["via"] = "offline"
@@ -341,6 +342,20 @@ def replay(path, network=None, *, via_node: bool = False) -> dict:
     return out
 
 
+def _check_replayable(rec, path, net) -> None:
+    """Refuse a record whose validation grid cannot be replayed through ``net``: other
+    input or output names, or a grid or truth that is not finite (a run's are: its MSE is)."""
+    v = rec.validation or {}
+    if "grid" not in v:
+        return
+    _check_names(net, v.get("input_names"), v.get("output_names"))
+    for what in ("grid", "truth"):
+        bad = int(np.size(v[what]) - np.count_nonzero(np.isfinite(v[what])))
+        if bad:
+            raise ValueError(f"{_path(path)}: the recorded validation {what} holds {bad} non-finite value(s) "
+                             f"(NaN or inf); the record is damaged or was not written by this suite")
+
+
 def _replay(rec, path, net, network, predict) -> dict:
     """The replay of record ``rec`` through ``net`` (read from the file ``network``, or the
     record's own /network where that is None); ``predict`` replaces ``net.predict``."""
@@ -349,13 +364,6 @@ def _replay(rec, path, net, network, predict) -> dict:
     recorded = (rec.result or {}).get("optimized", {}).get("mse")
     v = rec.validation or {}
     if "grid" in v:
-        _check_names(net, v.get("input_names"), v.get("output_names"))
-        for what in ("grid", "truth"):  # a run's grid and its truth are finite (the run's MSE is)
-            bad = int(np.size(v[what]) - np.count_nonzero(np.isfinite(v[what])))
-            if bad:
-                raise ValueError(f"{_path(path)}: the recorded validation {'grid' if what == 'grid' else 'truth'} "
-                                 f"holds {bad} non-finite value(s) (NaN or inf); the record is damaged or was "
-                                 f"not written by this suite")
         pred = (predict or net.predict)(v["grid"])
         # summed over outputs with the run's output weights, as the recorded MSE is (the
         # short-period case weights each output by 1 / its variance)

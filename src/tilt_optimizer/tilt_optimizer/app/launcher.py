@@ -218,10 +218,10 @@ def launch(case: str, *, seed: int = 0, in_process: bool = False, model_nodes: i
 def _check_before_start(case, seed: int, options: dict, out_dir) -> None:
     """What the optimizer node would refuse only after every node is up: the run's
     settings (as the node resolves them, the plant's inputs taken from the case)."""
-    from tilt_optimizer.run.settings import RunSettings
+    from tilt_optimizer.run.settings import OUTPUT_OPTIONS, RunSettings
 
     settings = RunSettings.resolve(case, seed=seed, **{k: v for k, v in options.items()
-                                                       if k not in ("figures", "write", "record")})
+                                                       if k not in OUTPUT_OPTIONS})
     settings.check(input_dim=len(case.grid_shape))
 
 

@@ -84,8 +84,6 @@ LIMITS = {"samples": ("max_samples", 500), "particles": ("max_particles", 200),
           "generations": ("max_generations", 2000), "random_draws": ("max_random_draws", 1000)}
 
 
-#: RunCase options that say what is written, not what is computed (RunOutput fields)
-_OUTPUT_OPTIONS = ("figures", "record", "write")
 
 
 class OptimizerNode(Node):
@@ -180,7 +178,7 @@ class OptimizerNode(Node):
     def _run(self, req, resp):
         from tilt_optimizer.experiments.cases import resolve_case
         from tilt_optimizer.run.runner import run_case
-        from tilt_optimizer.run.settings import RunOutput, RunSettings
+        from tilt_optimizer.run.settings import OUTPUT_OPTIONS, RunOutput, RunSettings
 
         case_name, seed = str(req.case_name), int(req.seed)
         try:
@@ -190,7 +188,7 @@ class OptimizerNode(Node):
             unknown = sorted(set(options) - set(RUN_OPTIONS))
             if unknown:
                 raise ValueError(f"unknown option(s) {unknown}; allowed are {list(RUN_OPTIONS)}")
-            for key in ("baselines", *_OUTPUT_OPTIONS):
+            for key in ("baselines", *OUTPUT_OPTIONS):
                 if key in options and not isinstance(options[key], bool):
                     raise ValueError(f"{key} must be true or false, got {options[key]!r}")
             if "step" in options and (isinstance(options["step"], bool)
@@ -213,7 +211,7 @@ class OptimizerNode(Node):
                                      f"(max_particles x max_generations), got {v!r}")
             case = resolve_case(case_name, plant_spec=False)  # never a module named by a request
             settings = RunSettings.resolve(case, seed=seed, **{k: v for k, v in options.items()
-                                                               if k not in _OUTPUT_OPTIONS})
+                                                               if k not in OUTPUT_OPTIONS})
             case = settings.case
             out_dir = self._run_dir(str(req.out_dir), case.name, seed)
         except Exception as exc:  # noqa: BLE001
@@ -229,7 +227,7 @@ class OptimizerNode(Node):
             "model_timeout_s": model.timeout, "model_retries": model.retries,
         })))
         try:
-            output = RunOutput(folder=out_dir, **{k: v for k, v in options.items() if k in _OUTPUT_OPTIONS})
+            output = RunOutput(folder=out_dir, **{k: v for k, v in options.items() if k in OUTPUT_OPTIONS})
             report = run_case(settings, output, model=model,
                               progress=self._progress(case.name, seed, model)).to_dict()
         except Exception as exc:  # noqa: BLE001 - a failed run is an answer, not a crash

@@ -18,7 +18,8 @@ from tilt_optimizer.core.pattern import DEFAULT_WIDTH, WIDTH_METHODS
 from tilt_optimizer.core.polish import default_polish_evals
 from tilt_optimizer.experiments.cases import Case, CaseError, case_for_record, resolve_case
 
-__all__ = ["RunSettings", "RunOutput", "RunResult", "SettingsError", "MAX_STEP", "METHODS", "WIDTH_METHODS"]
+__all__ = ["RunSettings", "RunOutput", "RunResult", "SettingsError", "MAX_STEP", "METHODS", "WIDTH_METHODS",
+           "OUTPUT_OPTIONS"]
 
 #: the optimizers a run can use: DPSORK (the paper's, default), plain PSO (eq. 18) and
 #: scipy's differential evolution, at the same particles, generations and bounds
@@ -209,6 +210,11 @@ class RunOutput:
     record: bool = True
     figures: bool = True
     workers: int | None = None
+
+
+#: the run options that say what a run writes (RunOutput's fields), not what it computes
+#: (RunSettings'): the optimizer node and the launcher split a run's options by them
+OUTPUT_OPTIONS = ("figures", "record", "write")
 
 
 @dataclass
