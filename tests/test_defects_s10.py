@@ -1,6 +1,7 @@
 """Defects fixed in session 10 (the closing note lists them), each with a test that fails
 on the earlier code."""
 import json
+from pathlib import Path
 
 import pytest
 
@@ -169,3 +170,28 @@ def test_a_function_plant_of_several_outputs_runs_and_study_takes_bounds(tmp_pat
 def test_the_parameter_study_refuses_bounds_it_would_ignore(capsys):
     code, _, err = _cli(capsys, "study", "--case", "peaks20", "--bounds", "0,1;0,1")
     assert code == 2 and "parameter study runs a registered --case" in err
+
+
+# ----------------------------------------------------------------- from outside, session 11
+def test_a_figure_is_reported_under_the_name_it_is_written_as(tmp_path, capsys):
+    """From outside (session 11): `--png fld` wrote fld.png but reported "fld"; `bag compare
+    --png ''` wrote a hidden .png, and `--png FOLDER` wrote FOLDER.png, where field and
+    validate refuse both; `field --csv a.png --png a.png` lost the CSV under the figure."""
+    from tilt_model import cli as model_cli
+
+    bag = str(Path(__file__).resolve().parent.parent / "bags" / "peaks20_seed1_g20.mcap")
+    code, out, err = _cli(capsys, "bag", "compare", bag, bag, "--png", str(tmp_path / "cmp"), "--json")
+    assert code == 0, err
+    assert json.loads(out)["png"] == str(tmp_path / "cmp.png") and (tmp_path / "cmp.png").stat().st_size > 0
+    for bad, why in (("", "needs a file name"), (str(tmp_path), "it is a folder"),
+                     (str(tmp_path / "nodir" / "c.png"), "does not exist")):
+        code, _, err = _cli(capsys, "bag", "compare", bag, bag, "--png", bad)
+        assert code == 2 and why in err, (bad, err)
+    assert not list(Path.cwd().glob(".png"))
+    assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", str(tmp_path / "f.csv"),
+                           "--png", str(tmp_path / "fld")]) == 0
+    assert json.loads(capsys.readouterr().out)["png"] == str(tmp_path / "fld.png")
+    assert (tmp_path / "fld.png").stat().st_size > 0 and not (tmp_path / "fld").exists()
+    same = str(tmp_path / "a.png")
+    assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", same, "--png", same]) == 2
+    assert "name the same file" in capsys.readouterr().err and not Path(same).exists()

@@ -47,29 +47,42 @@ def _workers_arg(text: str) -> int:
     return n
 
 
-def _check_writable(option: str, path: str) -> None:
+def check_output_file(option: str, path: str) -> str:
     """An output file's folder must exist (checked before any work, not after); a figure's
-    name must end in a format matplotlib writes."""
-    d = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(d):
-        raise CliError(f"cannot write {option} {path}: folder {d} does not exist")
+    name must end in a format matplotlib writes. Returns the name that will be written
+    (a figure's with ``.png`` added where it has no extension)."""
+    if not str(path).strip():
+        raise CliError(f"{option} needs a file name, got an empty one")
     if os.path.isdir(path):
         raise CliError(f"cannot write {option} {path}: it is a folder")
     if option == "--png":
-        check_figure_name(option, path)
+        path = check_figure_name(option, path)
+        if os.path.isdir(path):
+            raise CliError(f"cannot write {option} {path}: it is a folder")
+    d = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(d):
+        raise CliError(f"cannot write {option} {path}: folder {d} does not exist")
+    return str(path)
 
 
-def check_figure_name(option: str, path: str) -> None:
+def check_figure_name(option: str, path: str) -> str:
     """``path`` must end in an image format matplotlib writes (``.png``, ``.pdf``, ``.svg``,
-    ...; no extension: matplotlib adds ``.png``), so a figure is never refused after the
-    work that precedes it."""
+    ...), so a figure is never refused after the work that precedes it. Returns the file
+    name to write and to report: ``path``, or ``path.png`` where it has no extension (what
+    matplotlib would have written; the reports named the file without it)."""
     from matplotlib.backend_bases import FigureCanvasBase
 
-    ext = os.path.splitext(str(path))[1].lower().lstrip(".")
+    path = str(path)
+    if not path.strip():
+        raise CliError(f"{option} needs a file name, got an empty one")
+    ext = os.path.splitext(path)[1].lower().lstrip(".")
     formats = FigureCanvasBase.get_supported_filetypes()
-    if ext and ext not in formats:  # no extension: matplotlib writes NAME.png, as it always did
+    if not ext:
+        return path.rstrip(".") + ".png"
+    if ext not in formats:
         raise CliError(f"cannot write {option} {path}: '.{ext}' is not an image format matplotlib writes "
                        f"(use .png; also {', '.join(sorted(formats))})")
+    return path
 
 
 def _check_trim_args(nac, V, elevator_gearing=None):
@@ -173,9 +186,11 @@ def cmd_field(args) -> int:
             raise CliError(f"unknown output {args.output!r}; outputs are {', '.join(plant.output_names)}")
         if not (2 <= args.nx <= 1000 and 2 <= args.ny <= 1000):
             raise CliError(f"--nx and --ny must be within 2..1000, got {args.nx} and {args.ny}")
-        _check_writable("--csv", args.csv)
+        args.csv = check_output_file("--csv", args.csv)
         if args.png:
-            _check_writable("--png", args.png)
+            args.png = check_output_file("--png", args.png)
+            if os.path.abspath(args.png) == os.path.abspath(args.csv):
+                raise CliError(f"--csv and --png name the same file ({args.csv}); the figure would replace the data")
         for lo, hi, n in ((*args.x_range, args.x), (*args.y_range, args.y)):
             if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
                 raise CliError(f"range of {n} must be two finite numbers LO < HI, got {lo} {hi}")
@@ -232,7 +247,7 @@ def cmd_validate(args) -> int:
 
     if args.png:
         try:
-            _check_writable("--png", args.png)
+            args.png = check_output_file("--png", args.png)
         except CliError as exc:
             return _err(str(exc), "validate")
 

@@ -188,22 +188,27 @@ def _err_map(rec):
     return v["grid"], np.sum((v["prediction"] - v["truth"]) ** 2, axis=1)
 
 
-def _check_png(png, a, b) -> None:
-    """``--png`` of ``bag compare``, checked before any record is read: not one of the
-    inputs, and a name matplotlib can write."""
-    from tilt_model.cli import CliError, check_figure_name
+def _check_png(png, a, b) -> str:
+    """``--png`` of ``bag compare``, checked before any record is read: a name matplotlib
+    can write, in a folder that exists, not a folder and not one of the inputs. Returns the
+    file name that will be written (``.png`` added where it has none)."""
+    from tilt_model.cli import CliError, check_output_file
 
-    if Path(png).resolve() in {_path(p).resolve() for p in (a, b) if Path(p).exists()}:
+    inputs = {_path(p).resolve() for p in (a, b) if Path(p).exists()}
+    if str(png).strip() and Path(png).resolve() in inputs:
         raise ValueError(f"--png {png} is one of the inputs; not writing over it")
     try:
-        check_figure_name("--png", png)
+        png = check_output_file("--png", png)
     except CliError as exc:  # a usage error, in the bag tools' one-line form
         raise ValueError(str(exc)) from None
+    if Path(png).resolve() in inputs:
+        raise ValueError(f"--png {png} is one of the inputs; not writing over it")
+    return png
 
 
 def compare(a, b, png=None) -> dict:
     if png is not None:
-        _check_png(png, a, b)
+        png = _check_png(png, a, b)
     ra, rb = _read(a), _read(b)
     ca, cb = _config_view(ra.config), _config_view(rb.config)
     keys = list(dict.fromkeys(list(ca) + list(cb)))
