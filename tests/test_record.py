@@ -301,6 +301,11 @@ def test_a_flipped_byte_inside_a_chunk_is_damage_not_a_good_record(peaks_run, tm
     assert main(["bag", "info", str(bad_dir / "run.mcap"), "--json"]) == 1
     out = json.loads(capsys.readouterr().out)
     assert out["complete"] is False and out["damaged"].startswith("chunk 3")
+    # bag replay too (session 11: it exited 0 and its JSON did not say)
+    assert main(["bag", "replay", str(bad_dir / "run.mcap"), "--network", str(path.parent / "network.json"),
+                 "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["complete"] is False and out["damaged"].startswith("chunk 3") and out["batches"]
     assert main(["optimize", "peaks20", "--resume", str(bad_dir), "--quiet"]) == 2
     assert "damaged in chunk 3" in capsys.readouterr().err
     # the first chunk (schemas and channels) damaged: an error naming it

@@ -365,6 +365,8 @@ def _replay(rec, path, net, network, predict) -> dict:
     """The replay of record ``rec`` through ``net`` (read from the file ``network``, or the
     record's own /network where that is None); ``predict`` replaces ``net.predict``."""
     out = {"file": str(_path(path)), "network": "recorded /network" if network is None else str(network),
+           # as bag info: a damaged record replays what was read before the damage, exit 1
+           "damaged": rec.damaged, "complete": bool(rec.complete),
            "grid": None, "batches": None, "time_history": None}
     recorded = (rec.result or {}).get("optimized", {}).get("mse")
     v = rec.validation or {}
@@ -458,10 +460,15 @@ def _check_names(net, inputs, outputs) -> None:
 
 def cmd_replay(args) -> int:
     out = replay(args.file, args.network, via_node=args.via_node)
+    status = EXIT_DAMAGED if out["damaged"] else 0
     if args.json:
         print(dumps(out))
-        return 0
+        return status
     print(f"{out['file']} through {out['network']} ({out['via']}):")
+    if out["damaged"]:
+        print(f"  DAMAGED in {out['damaged']}: only the messages read before the damage are replayed")
+    elif not out["complete"]:
+        print("  INCOMPLETE (cut short): only the messages it holds are replayed")
     g = out["grid"]
     if g:
         line = f"  validation grid ({g['points']} points): MSE {g['mse']:.10g}"
@@ -479,7 +486,7 @@ def cmd_replay(args) -> int:
         if "max_abs_difference" in t:
             print(f"    recorded RMS error {_fmt(t['recorded_rms_error'])} (max difference "
                   f"{t['max_abs_difference']:.3g})")
-    return 0
+    return status
 
 
 # ----------------------------------------------------------------------------- wiring
