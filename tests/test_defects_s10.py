@@ -195,3 +195,29 @@ def test_a_figure_is_reported_under_the_name_it_is_written_as(tmp_path, capsys):
     same = str(tmp_path / "a.png")
     assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", same, "--png", same]) == 2
     assert "name the same file" in capsys.readouterr().err and not Path(same).exists()
+
+
+def test_bag_info_into_a_closed_pipe_stops_quietly(tmp_path, monkeypatch, capsys):
+    """From outside (session 11): `tiltrotor bag info X | head -1` printed "error: [Errno 32]
+    Broken pipe" and exited 2; the bag tools' own error guard caught it before cli.main."""
+    import io
+    import sys
+
+    from tilt_optimizer.app.cli import main
+
+    sink = open(tmp_path / "sink", "w")
+
+    class ClosedPipe(io.StringIO):
+        def write(self, text):
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def fileno(self):
+            return sink.fileno()
+
+    bag = str(Path(__file__).resolve().parent.parent / "bags" / "peaks20_seed1_g20.mcap")
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    try:
+        assert main(["bag", "info", bag]) == 141
+    finally:
+        sink.close()
+    assert "Broken pipe" not in capsys.readouterr().err

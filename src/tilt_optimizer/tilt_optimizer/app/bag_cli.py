@@ -494,6 +494,8 @@ def _guard(fn):
     def run(args) -> int:
         try:
             return int(fn(args) or 0)
+        except BrokenPipeError:  # stdout closed by the reader (| head): cli.main stops quietly
+            raise
         except (ValueError, OSError, KeyError, RuntimeError, ImportError) as exc:  # RecordError is a ValueError
             return one_line_error(f"tiltrotor bag {args.bag_command}", exc)
 
