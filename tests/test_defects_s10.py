@@ -221,3 +221,18 @@ def test_bag_info_into_a_closed_pipe_stops_quietly(tmp_path, monkeypatch, capsys
     finally:
         sink.close()
     assert "Broken pipe" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("command", [["optimize", "peaks20"], ["study", "peaks20"], ["launch", "peaks20"],
+                                     ["simulate", "short-period"], ["fly", "scenario.yaml"]])
+def test_an_empty_out_folder_is_refused(command, tmp_path, capsys, monkeypatch):
+    """From outside (session 11): `optimize peaks20 --out ''` wrote into the default runs/
+    folder, as if --out were not given."""
+    from tilt_optimizer.app.cli import main
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as e:  # an argparse error
+        main([*command, "--out", ""])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "--out needs a folder name, got an empty one" in err, err
+    assert not (tmp_path / "runs").exists()

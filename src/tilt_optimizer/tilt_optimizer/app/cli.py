@@ -22,7 +22,8 @@ from tilt_model.cli import ValueParser
 
 from tilt_optimizer import __version__
 
-from .common import EXIT_USAGE, METHODS, WIDTH_METHODS, SEED_MAX, finite_float, int_list, one_line_error, positive, seed_type, summary_line
+from .common import (EXIT_USAGE, METHODS, WIDTH_METHODS, SEED_MAX, finite_float, folder_name, int_list, one_line_error,
+                     positive, seed_type, summary_line)
 
 
 def cmd_optimize(args) -> int:
@@ -209,7 +210,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grid", type=positive("--grid"), help="for module:function plants: validation grid points per input (a grid of more than "
                         "4,096 points, up to 50,000, is replaced by a fixed 4,096-point Sobol set; the report's validation says "
                         "which; a larger grid is refused)")
-    p.add_argument("--out", help="run folder (default runs/<case>_seed<S>_<time>)")
+    p.add_argument("--out", type=folder_name(), help="run folder (default runs/<case>_seed<S>_<time>)")
     p.add_argument("--force", action="store_true",
                    help="replace the run in a folder that already holds files: the suite's files of the earlier "
                         "run are removed before this one starts (other files are kept)")
@@ -274,7 +275,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--generations", type=positive("--generations"),
                    help="generations per run (default 200; the comparison: the case's)")
     p.add_argument("--seed", type=seed_type(), default=0, help="first seed; repeat r uses seed + r (default 0)")
-    p.add_argument("--out", help="output folder (default runs/study_<case>_<time>)")
+    p.add_argument("--out", type=folder_name(), help="output folder (default runs/study_<case>_<time>)")
     p.add_argument("--force", action="store_true", help="write into a folder that already holds files")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")

@@ -93,6 +93,16 @@ def int_list(name):
     return parse
 
 
+def folder_name(name="--out"):
+    """A folder option: a name, not an empty one (``--out ''`` wrote into the default
+    folder, as if the option were not given)."""
+    def parse(text):
+        if not text.strip():
+            raise argparse.ArgumentTypeError(f"{name} needs a folder name, got an empty one")
+        return text
+    return parse
+
+
 def g(v, fmt=".3e") -> str:
     """A number for the summary; "n/a" where the report holds null (a non-finite value)."""
     return "n/a" if v is None else format(v, fmt)

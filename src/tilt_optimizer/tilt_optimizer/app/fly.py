@@ -312,7 +312,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _arguments(p):
-    from .common import finite_float, positive, seed_type
+    from .common import finite_float, folder_name, positive, seed_type
 
     p.add_argument("scenario", help="scenario name (a file shipped in tilt_surrogate/scenarios/NAME.yaml) or a YAML file")
     p.add_argument("--controller", choices=("network", "true", "random"), default="network",
@@ -322,7 +322,8 @@ def _arguments(p):
                    "(default: the scenario's)")
     p.add_argument("--only", action="store_true", help="fly only --controller (no references; the report lacks "
                    "their RMS figures)")
-    p.add_argument("--out", type=Path, default=None, help="output folder (default runs/fly-SCENARIO)")
+    p.add_argument("--out", type=lambda text: Path(folder_name()(text)), default=None,
+                   help="output folder (default runs/fly-SCENARIO)")
     p.add_argument("--force", action="store_true", help="write into an output folder that already holds files")
     p.add_argument("--seed", type=seed_type(), default=0, help="seed of the networks' sample patterns")
     p.add_argument("--samples", type=positive("--samples", 5000, low=10), default=600,

@@ -440,7 +440,7 @@ def _cmd_launch(args) -> int:
 
 
 def register(sub) -> None:
-    from .common import METHODS, WIDTH_METHODS, finite_float, positive, seed_type
+    from .common import METHODS, WIDTH_METHODS, finite_float, folder_name, positive, seed_type
 
     p = sub.add_parser("launch", help="run a case through the ROS 2 node suite (model, optimizer, surrogate)",
                        description=__doc__.replace("``", "'"),
@@ -457,7 +457,7 @@ def register(sub) -> None:
     p.add_argument("--polish", type=positive("--polish", low=0), metavar="EVALS",
                    help="final CMA-ES polish evaluations, as 'tiltrotor optimize --polish'")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
-    p.add_argument("--out", help="run folder (default: runs/<case>_seed<S>_<time>)")
+    p.add_argument("--out", type=folder_name(), help="run folder (default: runs/<case>_seed<S>_<time>)")
     p.add_argument("--timeout", type=finite_float("--timeout", 0), default=900.0, help="s to wait for the run (default 900)")
     p.add_argument("--namespace", help="ROS namespace of this launch's nodes (default /tilt_<pid>_<n>, "
                                        "so launches on one ROS_DOMAIN_ID never mix)")

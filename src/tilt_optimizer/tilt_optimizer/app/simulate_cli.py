@@ -209,7 +209,7 @@ def cmd_simulate(args) -> int:
 def register(sub) -> None:
     import argparse
 
-    from .common import positive, seed_type
+    from .common import folder_name, positive, seed_type
 
     p = sub.add_parser("simulate", help="short-period time response and dynamic-inversion loop (XV-15)",
                        description=__doc__.replace("``", "'"), formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -217,7 +217,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=seed_type(), help="seed of the optimization (default 0; not with --run)")
     p.add_argument("--run", help="use the networks of an earlier xv15-short-period run folder")
     p.add_argument("--generations", type=positive("--generations"), help="DPSORK generations when optimizing (default 200)")
-    p.add_argument("--out", help="run folder for the optimization (default runs/...)")
+    p.add_argument("--out", type=folder_name(), help="run folder for the optimization (default runs/...)")
     p.add_argument("--force", action="store_true", help="overwrite earlier simulation files in the run folder")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
