@@ -464,6 +464,12 @@ def test_a_stub_run_record_falls_back_and_says_so_and_an_empty_one_points_to_for
     assert code == 0, err
     assert "is empty (0 bytes)" in err and "resuming from" in err and "run.interrupted.mcap instead" in err
     assert json.loads(out)["resumed_from_generation"] == 3
+    # the new record names the file it resumed from, not the stub set aside (session 11: it
+    # named the renamed 0-byte stub, run.interrupted.1.mcap)
+    resumed = R.read_run(folder / "run.mcap").config["resumed"]
+    assert resumed == {"from_generation": 3, "interrupted_file": "run.interrupted.mcap",
+                       "stub_set_aside": "run.interrupted.1.mcap"}, resumed
+    assert (folder / "run.interrupted.1.mcap").stat().st_size == 0
     alone = tmp_path / "alone"
     alone.mkdir()
     (alone / "run.mcap").write_bytes(b"")

@@ -230,8 +230,15 @@ class RunRecorder:
         payload.update(config)
         old = self.resumed
         if old is not None:
+            # the file the run resumed from: run.mcap, now renamed, or an older record that
+            # --resume fell back to past a stub run.mcap (the stub is then the renamed one)
+            source = Path(old.path) if getattr(old, "path", None) else None
+            fell_back = source is not None and source.resolve() != self.path.resolve()
+            renamed = self.interrupted_path.name if self.interrupted_path else None
             payload["resumed"] = {"from_generation": int(old.state.generation),
-                                  "interrupted_file": self.interrupted_path.name if self.interrupted_path else None}
+                                  "interrupted_file": source.name if fell_back else renamed}
+            if fell_back and renamed:
+                payload["resumed"]["stub_set_aside"] = renamed
             ns = old.config_log_time or self.t_open
         else:
             ns = self.t_open
