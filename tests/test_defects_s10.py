@@ -236,3 +236,20 @@ def test_an_empty_out_folder_is_refused(command, tmp_path, capsys, monkeypatch):
     err = capsys.readouterr().err
     assert e.value.code == 2 and "--out needs a folder name, got an empty one" in err, err
     assert not (tmp_path / "runs").exists()
+
+
+def test_a_constant_field_has_no_ratio_to_its_baselines(tmp_path, monkeypatch, capsys):
+    """From outside (session 11): a constant plant's run printed "random mean / optimized =
+    infx" (0/0 is no ratio; report.json held null)."""
+    from tilt_optimizer.core.baselines import mse_ratio
+
+    assert mse_ratio(2.0, 0.5) == 4.0 and mse_ratio(1.0, 0.0) == float("inf")
+    assert mse_ratio(0.0, 0.0) != mse_ratio(0.0, 0.0)  # NaN
+    (tmp_path / "s11plants.py").write_text("import numpy as np\n\ndef const(X):\n    return np.zeros(len(X))\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    code, out, err = _cli(capsys, "optimize", "s11plants:const", "--bounds", "0,1;-2,2", "--samples", "6",
+                          *SMALL[:-1], "--no-figures", "--out", str(tmp_path / "run"))
+    assert code == 0, err
+    assert "random mean / optimized = n/a on the grid" in out and "infx" not in out, out
+    report = json.loads((tmp_path / "run" / "report.json").read_text())
+    assert report["ratio_random_mean_to_optimized"] is None

@@ -104,8 +104,8 @@ def folder_name(name="--out"):
 
 
 def g(v, fmt=".3e") -> str:
-    """A number for the summary; "n/a" where the report holds null (a non-finite value)."""
-    return "n/a" if v is None else format(v, fmt)
+    """A number for the summary; "n/a" where the report holds null (NaN: no value)."""
+    return "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
 
 
 def summary_line(report: dict) -> str:
@@ -122,9 +122,12 @@ def summary_line(report: dict) -> str:
     if b:
         parts.append(f"random mean {g(b['random']['mse_mean'])} / median {g(b['random']['mse_median'])}")
         parts.append(f"LHS {g(b['lhs']['mse'])}  Sobol {g(b['sobol']['mse'])}  PSO {g(b['pso']['mse'])}")
-        parts.append(f"random mean / optimized = {g(report.get('ratio_random_mean_to_optimized'), '.1f')}x on the "
+        def times(v):  # a ratio, "n/a" where there is none (0/0: a constant field)
+            return g(v, ".1f") + ("x" if g(v) != "n/a" else "")
+
+        parts.append(f"random mean / optimized = {times(report.get('ratio_random_mean_to_optimized'))} on the "
                      f"grid; random median / optimized = "
-                     f"{g(report.get('ratio_random_median_to_optimized_test'), '.1f')}x on the independent test set")
+                     f"{times(report.get('ratio_random_median_to_optimized_test'))} on the independent test set")
     if report.get("optimized_with_spread"):
         w = report["optimized_with_spread"]
         parts.append(f"with the spread optimized too: MSE {g(w['mse'])} (test {g(w['test_mse'])}), "

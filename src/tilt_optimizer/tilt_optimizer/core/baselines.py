@@ -24,7 +24,15 @@ from .pattern import PatternProblem
 from .polish import polish, polish_report
 
 __all__ = ["random_baseline", "random_draws", "random_summary", "qmc_baseline", "pso_baseline", "polished_score",
-           "network_info", "r2", "test_variance"]
+           "network_info", "r2", "test_variance", "mse_ratio"]
+
+
+def mse_ratio(baseline_mse: float, optimized_mse: float) -> float:
+    """baseline / optimized MSE: inf where only the optimized one is 0, NaN (null in the
+    report, "n/a" in its text) where both are (a constant field: 0/0 is no ratio)."""
+    if optimized_mse > 0:
+        return baseline_mse / optimized_mse
+    return math.inf if baseline_mse > 0 else math.nan
 
 
 def test_variance(problem: PatternProblem) -> float:

@@ -24,8 +24,8 @@ from tilt_msgs_py.jsonutil import dumps
 from tilt_msgs_py.record import RecordError
 
 from tilt_optimizer import __version__
-from tilt_optimizer.core.baselines import (network_info, polished_score, pso_baseline, qmc_baseline, r2, random_draws,
-                                          random_summary)
+from tilt_optimizer.core.baselines import (mse_ratio, network_info, polished_score, pso_baseline, qmc_baseline, r2,
+                                          random_draws, random_summary)
 from tilt_optimizer.experiments.cases import Case
 from tilt_optimizer.core.de import de
 from tilt_optimizer.core.dpsork import DEFAULT_STEP, dpsork, pso
@@ -474,10 +474,9 @@ def _run(settings, output, plant, recorder, run_dir, *, model, resumed, on_gener
         report["baselines"] = {"random": rand, "lhs": lhs, "sobol": sob, "pso": ps}
         report["baselines_wall_s"] = dict(zip(("pso", "random_first_half", "random_second_half", "lhs_sobol"),
                                               pool.wall_s), after_optimizer=t_after)
-        report["ratio_random_mean_to_optimized"] = rand["mse_mean"] / best.mse if best.mse > 0 else float("inf")
+        report["ratio_random_mean_to_optimized"] = mse_ratio(rand["mse_mean"], best.mse)
         # the same on the test set the optimizer never saw (the fairer ratio)
-        report["ratio_random_median_to_optimized_test"] = (rand["test_mse_median"] / best.test_mse
-                                                           if best.test_mse > 0 else float("inf"))
+        report["ratio_random_median_to_optimized_test"] = mse_ratio(rand["test_mse_median"], best.test_mse)
         scores.update(random=rand_rep, lhs=lhs_sc, sobol=sob_sc, pso=ps_sc)
     sim = None
     if case.simulation is not None and model is None:
