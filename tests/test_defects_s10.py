@@ -253,3 +253,19 @@ def test_a_constant_field_has_no_ratio_to_its_baselines(tmp_path, monkeypatch, c
     assert "random mean / optimized = n/a on the grid" in out and "infx" not in out, out
     report = json.loads((tmp_path / "run" / "report.json").read_text())
     assert report["ratio_random_mean_to_optimized"] is None
+
+
+def test_the_optimizer_comparison_refuses_the_parameter_studys_options(capsys):
+    """From outside (session 11): `study --methods dpsork vanderpol --case peaks20 --repeats 2`
+    ran vanderpol and ignored --case and --repeats without a word."""
+    code, _, err = _cli(capsys, "study", "--methods", "dpsork", "vanderpol", "--case", "peaks20", "--repeats", "2")
+    assert code == 2 and "--case, --repeats are the parameter study's" in err, err
+    code, _, err = _cli(capsys, "study", "vanderpol", "--samples-list", "10")
+    assert code == 2 and "--samples-list are the parameter study's" in err, err
+
+
+def test_resume_refuses_force_as_it_refuses_other_settings(tmp_path, capsys):
+    """From outside (session 11): `optimize --resume DIR --force` was taken and --force
+    ignored, where --seed, --out, ... are refused with "drop --X"."""
+    code, _, err = _cli(capsys, "optimize", "peaks20", "--resume", str(tmp_path), "--force")
+    assert code == 2 and "drop --force" in err, err

@@ -42,6 +42,8 @@ def cmd_optimize(args) -> int:
                  if value is not None]
         if args.no_record:
             given.append("--no-record (a resumed run is recorded: its record says where it stands)")
+        if args.force:
+            given.append("--force (a resume keeps the folder's files; it writes over none but its own)")
         if given:
             raise ValueError(f"--resume continues the recorded run with its own settings; drop {', '.join(given)}")
         from tilt_optimizer.run.resume import load_resume
@@ -108,7 +110,7 @@ def _cmd_method_study(args) -> int:
                     if m.strip())
     if not methods:
         raise ValueError(f"--methods names no method; give some of {','.join(METHODS)}")
-    cases = args.cases or [args.case]
+    cases = args.cases or [args.case or _PARAMETER_STUDY["case"]]
     folder = None
     if args.out:  # refused before the runs, not after them
         from pathlib import Path
@@ -152,10 +154,24 @@ def _check_seed_span(first: int, count: int, option: str) -> None:
                          f"{SEED_MAX} (seeds are uint32); give --seed at most {SEED_MAX - count + 1}")
 
 
+#: the parameter study's own options and their defaults (None in the parser, so that the
+#: optimizer comparison can refuse them rather than ignore them)
+_PARAMETER_STUDY = {"case": "peaks20", "samples_list": [10, 20, 40, 80], "particles_list": [5, 10, 20, 40],
+                    "repeats": 3}
+
+
 def cmd_study(args) -> int:
     if args.methods is not None or args.cases:
+        given = [f"--{k.replace('_', '-')}" for k in _PARAMETER_STUDY if getattr(args, k) is not None
+                 and not (k == "case" and not args.cases)]  # --case names the comparison's case without CASE
+        if given:
+            raise ValueError(f"{', '.join(given)} are the parameter study's; the optimizer comparison "
+                             "(--methods / CASE...) runs the CASEs named with --seeds seeds: drop them")
         _check_seed_span(args.seed, args.seeds, "--seeds")
         return _cmd_method_study(args)
+    for k, default in _PARAMETER_STUDY.items():
+        if getattr(args, k) is None:
+            setattr(args, k, default)
     _check_seed_span(args.seed, args.repeats, "--repeats")
     if args.bounds is not None or args.grid is not None:
         raise ValueError("--bounds / --grid are for module:function plants in the optimizer comparison "
@@ -266,12 +282,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bounds", help="for module:function plants in the comparison: 'lo,hi;lo,hi;...' per input")
     p.add_argument("--grid", type=positive("--grid"),
                    help="for module:function plants in the comparison: validation grid points per input")
-    p.add_argument("--case", default="peaks20", help="case of the parameter study (default peaks20, as the paper)")
-    p.add_argument("--samples-list", type=int_list("--samples-list"), default=[10, 20, 40, 80],
+    p.add_argument("--case", help="case of the parameter study (default peaks20, as the paper)")
+    p.add_argument("--samples-list", type=int_list("--samples-list"),
                    help="comma-separated N values (paper: 10..140; default 10,20,40,80)")
-    p.add_argument("--particles-list", type=int_list("--particles-list"), default=[5, 10, 20, 40],
+    p.add_argument("--particles-list", type=int_list("--particles-list"),
                    help="comma-separated particle numbers (paper: 5..45; default 5,10,20,40)")
-    p.add_argument("--repeats", type=positive("--repeats"), default=3, help="runs per setting (paper: 30; default 3)")
+    p.add_argument("--repeats", type=positive("--repeats"), help="runs per setting (paper: 30; default 3)")
     p.add_argument("--generations", type=positive("--generations"),
                    help="generations per run (default 200; the comparison: the case's)")
     p.add_argument("--seed", type=seed_type(), default=0, help="first seed; repeat r uses seed + r (default 0)")
