@@ -175,19 +175,20 @@ def test_the_parameter_study_refuses_bounds_it_would_ignore(capsys):
 # ----------------------------------------------------------------- from outside, session 11
 def test_a_figure_is_reported_under_the_name_it_is_written_as(tmp_path, capsys):
     """From outside (session 11): `--png fld` wrote fld.png but reported "fld"; `bag compare
-    --png ''` wrote a hidden .png, and `--png FOLDER` wrote FOLDER.png, where field and
-    validate refuse both; `field --csv a.png --png a.png` lost the CSV under the figure."""
+    --png ''` wrote a hidden .png (field and validate take '' for no figure) and `--png
+    FOLDER` wrote FOLDER.png (field and validate refuse it); `field --csv a.png --png a.png`
+    lost the CSV under the figure."""
     from tilt_model import cli as model_cli
 
     bag = str(Path(__file__).resolve().parent.parent / "bags" / "peaks20_seed1_g20.mcap")
     code, out, err = _cli(capsys, "bag", "compare", bag, bag, "--png", str(tmp_path / "cmp"), "--json")
     assert code == 0, err
     assert json.loads(out)["png"] == str(tmp_path / "cmp.png") and (tmp_path / "cmp.png").stat().st_size > 0
-    for bad, why in (("", "needs a file name"), (str(tmp_path), "it is a folder"),
-                     (str(tmp_path / "nodir" / "c.png"), "does not exist")):
+    for bad, why in ((str(tmp_path), "it is a folder"), (str(tmp_path / "nodir" / "c.png"), "does not exist")):
         code, _, err = _cli(capsys, "bag", "compare", bag, bag, "--png", bad)
         assert code == 2 and why in err, (bad, err)
-    assert not list(Path.cwd().glob(".png"))
+    code, out, err = _cli(capsys, "bag", "compare", bag, bag, "--png", "", "--json")  # '' is none, as for field
+    assert code == 0 and json.loads(out)["png"] is None and not list(Path.cwd().glob(".png")), err
     assert model_cli.main(["field", "--nx", "3", "--ny", "3", "--csv", str(tmp_path / "f.csv"),
                            "--png", str(tmp_path / "fld")]) == 0
     assert json.loads(capsys.readouterr().out)["png"] == str(tmp_path / "fld.png")
@@ -223,8 +224,10 @@ def test_bag_info_into_a_closed_pipe_stops_quietly(tmp_path, monkeypatch, capsys
     assert "Broken pipe" not in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("command", [["optimize", "peaks20"], ["study", "peaks20"], ["launch", "peaks20"],
-                                     ["simulate", "short-period"], ["fly", "scenario.yaml"]])
+@pytest.mark.parametrize("command", [["optimize", "peaks20", "--out"], ["study", "peaks20", "--out"],
+                                     ["launch", "peaks20", "--out"], ["simulate", "short-period", "--out"],
+                                     ["fly", "scenario.yaml", "--out"], ["optimize", "peaks20", "--resume"],
+                                     ["simulate", "short-period", "--run"]])
 def test_an_empty_out_folder_is_refused(command, tmp_path, capsys, monkeypatch):
     """From outside (session 11): `optimize peaks20 --out ''` wrote into the default runs/
     folder, as if --out were not given."""
@@ -232,9 +235,9 @@ def test_an_empty_out_folder_is_refused(command, tmp_path, capsys, monkeypatch):
 
     monkeypatch.chdir(tmp_path)
     with pytest.raises(SystemExit) as e:  # an argparse error
-        main([*command, "--out", ""])
+        main([*command, ""])
     err = capsys.readouterr().err
-    assert e.value.code == 2 and "--out needs a folder name, got an empty one" in err, err
+    assert e.value.code == 2 and f"{command[-1]} needs a folder name, got an empty one" in err, err
     assert not (tmp_path / "runs").exists()
 
 
@@ -244,7 +247,8 @@ def test_a_constant_field_has_no_ratio_to_its_baselines(tmp_path, monkeypatch, c
     from tilt_optimizer.core.baselines import mse_ratio
 
     assert mse_ratio(2.0, 0.5) == 4.0 and mse_ratio(1.0, 0.0) == float("inf")
-    assert mse_ratio(0.0, 0.0) != mse_ratio(0.0, 0.0)  # NaN
+    for nan in ((0.0, 0.0), (1.0, float("nan")), (float("nan"), 1.0)):
+        assert mse_ratio(*nan) != mse_ratio(*nan), nan  # NaN: no ratio
     (tmp_path / "s11plants.py").write_text("import numpy as np\n\ndef const(X):\n    return np.zeros(len(X))\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     code, out, err = _cli(capsys, "optimize", "s11plants:const", "--bounds", "0,1;-2,2", "--samples", "6",
@@ -258,10 +262,12 @@ def test_a_constant_field_has_no_ratio_to_its_baselines(tmp_path, monkeypatch, c
 def test_the_optimizer_comparison_refuses_the_parameter_studys_options(capsys):
     """From outside (session 11): `study --methods dpsork vanderpol --case peaks20 --repeats 2`
     ran vanderpol and ignored --case and --repeats without a word."""
-    code, _, err = _cli(capsys, "study", "--methods", "dpsork", "vanderpol", "--case", "peaks20", "--repeats", "2")
-    assert code == 2 and "--case, --repeats are the parameter study's" in err, err
-    code, _, err = _cli(capsys, "study", "vanderpol", "--samples-list", "10")
-    assert code == 2 and "--samples-list are the parameter study's" in err, err
+    code, _, err = _cli(capsys, "study", "--methods", "dpsork", "vanderpol", "--case", "peaks20")
+    assert code == 2 and "both name the comparison's cases" in err, err
+    code, _, err = _cli(capsys, "study", "--methods", "dpsork", "vanderpol", "--repeats", "2", "--samples-list", "10")
+    assert code == 2 and "--samples-list, --repeats are the parameter study's" in err, err
+    code, _, err = _cli(capsys, "study", "vanderpol", "--particles-list", "10")
+    assert code == 2 and "--particles-list is the parameter study's" in err, err
 
 
 def test_resume_refuses_force_as_it_refuses_other_settings(tmp_path, capsys):

@@ -207,8 +207,10 @@ def _check_png(png, a, b) -> str:
 
 
 def compare(a, b, png=None) -> dict:
-    if png is not None:
+    if png:  # (--png '' is no figure, as for field and validate)
         png = _check_png(png, a, b)
+    else:
+        png = None
     ra, rb = _read(a), _read(b)
     ca, cb = _config_view(ra.config), _config_view(rb.config)
     keys = list(dict.fromkeys(list(ca) + list(cb)))
@@ -348,9 +350,17 @@ def replay(path, network=None, *, via_node: bool = False) -> dict:
 
 
 def _check_replayable(rec, path, net) -> None:
-    """Refuse a record whose validation grid cannot be replayed through ``net``: other
-    input or output names, or a grid or truth that is not finite (a run's are: its MSE is)."""
+    """Refuse, before any node starts, a record that cannot be replayed through ``net``:
+    nothing to replay, a time response whose settings do not hold, other input or output
+    names, or a grid or truth that is not finite (a run's are: its MSE is). (A record whose
+    model batches all fall outside the network's domain is still found out by _replay.)"""
     v = rec.validation or {}
+    th, tr = rec.time_history, (rec.result or {}).get("time_response")
+    if "grid" not in v and not rec.batches and not (th is not None and tr):
+        raise ValueError(f"{_path(path)} has nothing to replay (no validation grid, model batches or time history)")
+    if th is not None and tr:  # the time response's settings, as _replay integrates them
+        states = sum(c.startswith("true.") for c in th["columns"])
+        _time_settings(_path(path), tr, net.n_inputs, (th["data"].shape[0], states))
     if "grid" not in v:
         return
     _check_names(net, v.get("input_names"), v.get("output_names"))

@@ -162,11 +162,13 @@ _PARAMETER_STUDY = {"case": "peaks20", "samples_list": [10, 20, 40, 80], "partic
 
 def cmd_study(args) -> int:
     if args.methods is not None or args.cases:
-        given = [f"--{k.replace('_', '-')}" for k in _PARAMETER_STUDY if getattr(args, k) is not None
-                 and not (k == "case" and not args.cases)]  # --case names the comparison's case without CASE
+        if args.case is not None and args.cases:
+            raise ValueError(f"--case {args.case} and CASE {' '.join(args.cases)} both name the comparison's "
+                             "cases; give CASE... only")
+        given = [f"--{k.replace('_', '-')}" for k in _PARAMETER_STUDY if k != "case" and getattr(args, k) is not None]
         if given:
-            raise ValueError(f"{', '.join(given)} are the parameter study's; the optimizer comparison "
-                             "(--methods / CASE...) runs the CASEs named with --seeds seeds: drop them")
+            raise ValueError(f"{', '.join(given)} {'is' if len(given) == 1 else 'are'} the parameter study's; the "
+                             "optimizer comparison (--methods / CASE...) runs each case with --seeds seeds: drop it")
         _check_seed_span(args.seed, args.seeds, "--seeds")
         return _cmd_method_study(args)
     for k, default in _PARAMETER_STUDY.items():
@@ -230,7 +232,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true",
                    help="replace the run in a folder that already holds files: the suite's files of the earlier "
                         "run are removed before this one starts (other files are kept)")
-    p.add_argument("--resume", metavar="RUN_DIR", help="continue a killed run from its run.mcap record")
+    p.add_argument("--resume", metavar="RUN_DIR", type=folder_name("--resume"),
+                   help="continue a killed run from its run.mcap record")
     p.add_argument("--width", choices=WIDTH_METHODS, metavar="{" + ",".join(WIDTH_METHODS) + "}",
                    help="how each pattern's RBF width is chosen (default: the case's, else joint): joint = the "
                         "swarm carries one log-width per input with the pattern (1/8x..32x the rule N^(-1/d)); "

@@ -215,7 +215,7 @@ def register(sub) -> None:
                        description=__doc__.replace("``", "'"), formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("which", choices=["short-period", "ndi"], help="the time response or the NDI loop")
     p.add_argument("--seed", type=seed_type(), help="seed of the optimization (default 0; not with --run)")
-    p.add_argument("--run", help="use the networks of an earlier xv15-short-period run folder")
+    p.add_argument("--run", type=folder_name("--run"), help="use the networks of an earlier xv15-short-period run folder")
     p.add_argument("--generations", type=positive("--generations"), help="DPSORK generations when optimizing (default 200)")
     p.add_argument("--out", type=folder_name(), help="run folder for the optimization (default runs/...)")
     p.add_argument("--force", action="store_true", help="overwrite earlier simulation files in the run folder")

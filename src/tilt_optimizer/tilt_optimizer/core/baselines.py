@@ -30,6 +30,8 @@ __all__ = ["random_baseline", "random_draws", "random_summary", "qmc_baseline", 
 def mse_ratio(baseline_mse: float, optimized_mse: float) -> float:
     """baseline / optimized MSE: inf where only the optimized one is 0, NaN (null in the
     report, "n/a" in its text) where both are (a constant field: 0/0 is no ratio)."""
+    if math.isnan(baseline_mse) or math.isnan(optimized_mse):
+        return math.nan
     if optimized_mse > 0:
         return baseline_mse / optimized_mse
     return math.inf if baseline_mse > 0 else math.nan

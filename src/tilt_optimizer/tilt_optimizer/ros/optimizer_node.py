@@ -84,8 +84,6 @@ LIMITS = {"samples": ("max_samples", 500), "particles": ("max_particles", 200),
           "generations": ("max_generations", 2000), "random_draws": ("max_random_draws", 1000)}
 
 
-
-
 class OptimizerNode(Node):
     def __init__(self, node_name: str = "optimizer_node", **kwargs):
         super().__init__(node_name, **kwargs)
