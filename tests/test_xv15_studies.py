@@ -70,6 +70,11 @@ def test_short_period_meets_the_issue(short_period_run):
     assert (short_period_run / "short_period.png").stat().st_size > 0
     report = json.loads((short_period_run / "report.json").read_text())
     assert report["samples"] == 17 and report["network"]["n_neurons"] <= 16
+    # bag info shows the simulation record's results (session 11: it showed none)
+    from tilt_optimizer.app.bag_cli import info
+
+    shown = info(short_period_run / "short_period.mcap")["results"]
+    assert shown["rms_error"] == rms and shown["optimized_mse"] == report["optimized"]["mse"]
 
 
 def test_ndi_meets_the_issue(short_period_run, capsys):

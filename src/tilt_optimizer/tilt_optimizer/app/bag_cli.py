@@ -85,6 +85,10 @@ def _results(rec) -> dict:
     tr = res.get("time_response")
     if tr:
         out["time_response_rms_error"] = tr.get("rms_error")
+    # a simulation record (tiltrotor simulate): its RMS errors and its networks' grid MSEs
+    for key in ("rms_error", "rms_tracking_error", "optimized_mse", "random_mse_mean"):
+        if key in res and key not in out:
+            out[key] = res[key]
     if not rec.result and rec.progress:
         out["last_elite_mse"] = float(rec.elite_mse[-1])
     return out
