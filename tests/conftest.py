@@ -10,8 +10,7 @@ import sys
 from pathlib import Path
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import ros_env  # noqa: E402
+import ros_env  # noqa: E402  (tests/ is on sys.path: pytest puts a conftest's folder there)
 
 # the process's default domain, the first of its block (each pytest-xdist worker has a
 # block of its own, so two workers never share a domain). A ROS test module's import-time

@@ -56,7 +56,7 @@ def check_output_file(option: str, path: str) -> str:
     if os.path.isdir(path):
         raise CliError(f"cannot write {option} {path}: it is a folder")
     if option == "--png":
-        path = check_figure_name(option, path)
+        path = _figure_name(option, path)
         if os.path.isdir(path):
             raise CliError(f"cannot write {option} {path}: it is a folder")
     d = os.path.dirname(os.path.abspath(path))
@@ -65,16 +65,15 @@ def check_output_file(option: str, path: str) -> str:
     return str(path)
 
 
-def check_figure_name(option: str, path: str) -> str:
-    """``path`` must end in an image format matplotlib writes (``.png``, ``.pdf``, ``.svg``,
-    ...), so a figure is never refused after the work that precedes it. Returns the file
-    name to write and to report: ``path``, or ``path.png`` where it has no extension (what
-    matplotlib would have written; the reports named the file without it)."""
+def _figure_name(option: str, path: str) -> str:
+    """``path`` (not empty: :func:`check_output_file` checks) must end in an image format
+    matplotlib writes (``.png``, ``.pdf``, ``.svg``, ...), so a figure is never refused
+    after the work that precedes it. Returns the file name to write and to report: ``path``,
+    or ``path.png`` where it has no extension (what matplotlib would have written; the
+    reports named the file without it)."""
     from matplotlib.backend_bases import FigureCanvasBase
 
     path = str(path)
-    if not path.strip():
-        raise CliError(f"{option} needs a file name, got an empty one")
     ext = os.path.splitext(path)[1].lower().lstrip(".")
     formats = FigureCanvasBase.get_supported_filetypes()
     if not ext:

@@ -199,7 +199,7 @@ def _check_png(png, a, b) -> str:
     from tilt_model.cli import CliError, check_output_file
 
     inputs = {_path(p).resolve() for p in (a, b) if Path(p).exists()}
-    if str(png).strip() and Path(png).resolve() in inputs:
+    if Path(png).resolve() in inputs:
         raise ValueError(f"--png {png} is one of the inputs; not writing over it")
     try:
         png = check_output_file("--png", png)
@@ -211,10 +211,7 @@ def _check_png(png, a, b) -> str:
 
 
 def compare(a, b, png=None) -> dict:
-    if png:  # (--png '' is no figure, as for field and validate)
-        png = _check_png(png, a, b)
-    else:
-        png = None
+    png = _check_png(png, a, b) if png else None  # (--png '' is no figure, as for field and validate)
     ra, rb = _read(a), _read(b)
     ca, cb = _config_view(ra.config), _config_view(rb.config)
     keys = list(dict.fromkeys(list(ca) + list(cb)))

@@ -123,7 +123,8 @@ def summary_line(report: dict) -> str:
         parts.append(f"random mean {g(b['random']['mse_mean'])} / median {g(b['random']['mse_median'])}")
         parts.append(f"LHS {g(b['lhs']['mse'])}  Sobol {g(b['sobol']['mse'])}  PSO {g(b['pso']['mse'])}")
         def times(v):  # a ratio, "n/a" where there is none (0/0: a constant field)
-            return g(v, ".1f") + ("x" if g(v) != "n/a" else "")
+            text = g(v, ".1f")
+            return text if text == "n/a" else text + "x"
 
         parts.append(f"random mean / optimized = {times(report.get('ratio_random_mean_to_optimized'))} on the "
                      f"grid; random median / optimized = "

@@ -232,8 +232,8 @@ class RunRecorder:
         if old is not None:
             # the file the run resumed from: run.mcap, now renamed, or an older record that
             # --resume fell back to past a stub run.mcap (the stub is then the renamed one)
-            source = Path(old.path) if getattr(old, "path", None) else None
-            fell_back = source is not None and source.resolve() != self.path.resolve()
+            source = Path(old.path)
+            fell_back = source.resolve() != self.path.resolve()
             renamed = self.interrupted_path.name if self.interrupted_path else None
             payload["resumed"] = {"from_generation": int(old.state.generation),
                                   "interrupted_file": source.name if fell_back else renamed}
